@@ -1,0 +1,715 @@
+/*
+ * FMI 2.0 co-simulation functions, shared by every FMU of the project.
+ *
+ * This file knows nothing about a particular model: it keeps the state machine of the
+ * standard (FMI 2.0.4, section 4.2.4), checks every call, dispatches get/set through the
+ * generated variable table (model_vars.c), saves/restores/serializes FMU states, and calls
+ * the model's model_initialize / model_do_step (slave.h).
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "slave.h"
+
+#define ANY_STATE (ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
+#define MASK_GET (ST_INITIALIZATION | ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
+#define MASK_SET (ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP_COMPLETE)
+#define MASK_STATE_SAVE (ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR)
+
+/* ---- logging ------------------------------------------------------------------------ */
+
+void slave_log(const Slave *s, fmi2Status status, const char *category, const char *fmt, ...) {
+    if (!s || !s->cb.logger) return;
+    if (status == fmi2OK && !s->debug_logging) return;
+    char msg[1024], esc[2048];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    /* the logger treats the message as a format string: escape '%' */
+    size_t k = 0;
+    for (size_t j = 0; msg[j] && k + 2 < sizeof esc; j++) {
+        if (msg[j] == '%') esc[k++] = '%';
+        esc[k++] = msg[j];
+    }
+    esc[k] = '\0';
+    s->cb.logger(s->cb.componentEnvironment, s->name ? s->name : "?", status, category, esc);
+}
+
+static int allowed(Slave *s, int mask, const char *fn) {
+    if (!s) return 0;
+    if (!(s->d.state & mask)) {
+        static const char *names[] = {"instantiated", "initialization mode", "step complete",
+                                      "terminated", "error"};
+        const char *st = "unknown";
+        for (int k = 0; k < 5; k++)
+            if (s->d.state == (1 << k)) st = names[k];
+        LOG_ERROR(s, "%s: not allowed in state '%s' (illegal call sequence)", fn, st);
+        return 0;
+    }
+    return 1;
+}
+
+static fmi2Status fail(Slave *s) {
+    s->d.state = ST_ERROR;
+    return fmi2Error;
+}
+
+/* ---- values ------------------------------------------------------------------------- */
+
+static char *dup_string(const char *v) {
+    size_t n = strlen(v) + 1;
+    char *c = malloc(n);
+    if (c) memcpy(c, v, n);
+    return c;
+}
+
+static int set_start_values(Slave *s) {
+    memset(&s->d, 0, sizeof s->d);
+    s->d.state = ST_INSTANTIATED;
+    for (int vr = 0; vr < N_VARS; vr++) {
+        const VarInfo *v = &MODEL_VARS[vr];
+        switch (v->type) {
+        case T_REAL: s->d.r[v->index] = v->start; break;
+        case T_INTEGER: s->d.i[v->index] = (int)v->start; break;
+        case T_BOOLEAN: s->d.b[v->index] = v->start != 0.0; break;
+        case T_STRING:
+            free(s->s[v->index]);
+            s->s[v->index] = dup_string(v->start_string ? v->start_string : "");
+            if (!s->s[v->index]) return 0;
+            break;
+        }
+    }
+    return 1;
+}
+
+/* FMI 2.0 table of which variables may be set in which state */
+static int settable(const Slave *s, const VarInfo *v) {
+    if (s->d.state & (ST_INSTANTIATED | ST_INITIALIZATION))
+        return v->causality == C_PARAMETER || v->causality == C_INPUT;
+    return v->causality == C_INPUT || (v->causality == C_PARAMETER && v->tunable);
+}
+
+static const VarInfo *lookup(Slave *s, fmi2ValueReference vr, VarType type, const char *fn) {
+    static const char *tn[] = {"Real", "Integer", "Boolean", "String"};
+    if (vr >= (fmi2ValueReference)N_VARS) {
+        LOG_ERROR(s, "%s: unknown value reference %u", fn, (unsigned)vr);
+        return NULL;
+    }
+    const VarInfo *v = &MODEL_VARS[vr];
+    if (v->type != type) {
+        LOG_ERROR(s, "%s: value reference %u (%s) is a %s, not a %s", fn, (unsigned)vr, v->name,
+                  tn[v->type], tn[type]);
+        return NULL;
+    }
+    return v;
+}
+
+static int check_variable(Slave *s, const VarInfo *v) {
+    double x;
+    if (v->type == T_REAL) x = s->d.r[v->index];
+    else if (v->type == T_INTEGER) x = s->d.i[v->index];
+    else return 1;
+    if (v->check == CHECK_NONE) return 1;
+    if (!isfinite(x)) {
+        LOG_ERROR(s, "parameter %s = %g is not a finite number", v->name, x);
+        return 0;
+    }
+    if (v->check == CHECK_POSITIVE && !(x > 0)) {
+        LOG_ERROR(s, "parameter %s = %g must be > 0", v->name, x);
+        return 0;
+    }
+    if (v->check == CHECK_NONNEGATIVE && !(x >= 0)) {
+        LOG_ERROR(s, "parameter %s = %g must be >= 0", v->name, x);
+        return 0;
+    }
+    if (v->check == CHECK_FRACTION && !(x > 0 && x < 1)) {
+        LOG_ERROR(s, "parameter %s = %g must lie strictly between 0 and 1", v->name, x);
+        return 0;
+    }
+    return 1;
+}
+
+/* Generic checks of parameters and inputs, then the model's own initialization. */
+static fmi2Status initialize(Slave *s) {
+    if (s->d.initialized) return fmi2OK;
+    int ok = 1;
+    for (int vr = 0; vr < N_VARS; vr++) {
+        const VarInfo *v = &MODEL_VARS[vr];
+        if (v->causality == C_INPUT && v->type == T_REAL && !isfinite(s->d.r[v->index])) {
+            LOG_ERROR(s, "input %s = %g is not a finite number", v->name, s->d.r[v->index]);
+            ok = 0;
+        }
+        if (v->causality == C_PARAMETER && !check_variable(s, v)) ok = 0;
+    }
+    if (!ok) return fmi2Error;
+    model_free_resources(s);
+    s->resources_ready = 0;
+    fmi2Status st = model_initialize(s);
+    if (st <= fmi2Warning) s->d.initialized = s->resources_ready = 1;
+    return st;
+}
+
+/* ---- instance life cycle ------------------------------------------------------------- */
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn) {
+    (void)fmuResourceLocation;
+    (void)visible;
+    if (!functions || !functions->logger) return NULL; /* FMI 2.0: the logger is mandatory */
+    Slave tmp;
+    memset(&tmp, 0, sizeof tmp);
+    tmp.cb = *functions;
+    tmp.name = (char *)(instanceName ? instanceName : "?");
+    if (!instanceName || !instanceName[0]) {
+        LOG_ERROR(&tmp, "fmi2Instantiate: missing instance name");
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        LOG_ERROR(&tmp, "fmi2Instantiate: %s supports co-simulation only", MODEL_IDENTIFIER_STRING);
+        return NULL;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
+        LOG_ERROR(&tmp, "fmi2Instantiate: GUID '%s' does not match this binary (%s): the "
+                  "modelDescription.xml and the binary come from different builds",
+                  fmuGUID ? fmuGUID : "(null)", MODEL_GUID);
+        return NULL;
+    }
+    Slave *s = calloc(1, sizeof *s);
+    if (!s) {
+        LOG_ERROR(&tmp, "fmi2Instantiate: out of memory");
+        return NULL;
+    }
+    s->cb = *functions;
+    s->name = dup_string(instanceName);
+    s->debug_logging = loggingOn ? 1 : 0;
+    if (!s->name || !set_start_values(s)) {
+        LOG_ERROR(&tmp, "fmi2Instantiate: out of memory");
+        fmi2FreeInstance(s);
+        return NULL;
+    }
+    return s;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    Slave *s = c;
+    if (!s) return;
+    model_free_resources(s);
+    for (int k = 0; k < N_STRING_ALLOC; k++) free(s->s[k]);
+    free(s->name);
+    free(s);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    Slave *s = c;
+    (void)toleranceDefined;
+    (void)tolerance;
+    if (!allowed(s, ST_INSTANTIATED, "fmi2SetupExperiment")) return fmi2Error;
+    if (!isfinite(startTime)) {
+        LOG_ERROR(s, "fmi2SetupExperiment: start time %g is not finite", startTime);
+        return fmi2Error;
+    }
+    if (stopTimeDefined && !(stopTime >= startTime)) {
+        LOG_ERROR(s, "fmi2SetupExperiment: stop time %g is before the start time %g", stopTime,
+                  startTime);
+        return fmi2Error;
+    }
+    s->d.time = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    Slave *s = c;
+    if (!allowed(s, ST_INSTANTIATED, "fmi2EnterInitializationMode")) return fmi2Error;
+    s->d.state = ST_INITIALIZATION;
+    s->d.initialized = 0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    Slave *s = c;
+    if (!allowed(s, ST_INITIALIZATION, "fmi2ExitInitializationMode")) return fmi2Error;
+    fmi2Status st = initialize(s);
+    if (st > fmi2Warning) return fail(s);
+    s->d.state = ST_STEP_COMPLETE;
+    memset(s->d.dr, 0, sizeof s->d.dr);
+    return st;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+    Slave *s = c;
+    if (!allowed(s, ST_STEP_COMPLETE, "fmi2Terminate")) return fmi2Error;
+    s->d.state = ST_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    Slave *s = c;
+    if (!allowed(s, ANY_STATE, "fmi2Reset")) return fmi2Error;
+    model_free_resources(s);
+    s->resources_ready = 0;
+    if (!set_start_values(s)) {
+        LOG_ERROR(s, "fmi2Reset: out of memory");
+        return fail(s);
+    }
+    return fmi2OK;
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
+    Slave *s = c;
+    if (!allowed(s, ANY_STATE, "fmi2SetDebugLogging")) return fmi2Error;
+    static const char *known[] = {"logStatusWarning", "logStatusError", "logAll"};
+    if (nCategories > 0 && !categories) {
+        LOG_ERROR(s, "fmi2SetDebugLogging: categories is NULL");
+        return fmi2Error;
+    }
+    for (size_t k = 0; k < nCategories; k++) {
+        int found = 0;
+        for (size_t j = 0; j < sizeof known / sizeof *known; j++)
+            if (categories[k] && strcmp(categories[k], known[j]) == 0) found = 1;
+        if (!found) {
+            LOG_ERROR(s, "fmi2SetDebugLogging: unknown log category '%s'",
+                      categories[k] ? categories[k] : "(null)");
+            return fmi2Error;
+        }
+    }
+    s->debug_logging = loggingOn ? 1 : 0;
+    return fmi2OK;
+}
+
+/* ---- get / set ------------------------------------------------------------------------- */
+
+/* Outputs read during initialization mode must be valid: initialize on demand. */
+static fmi2Status before_get(Slave *s, size_t nvr, const void *vr, const void *value, const char *fn) {
+    if (!allowed(s, MASK_GET, fn)) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) {
+        LOG_ERROR(s, "%s: NULL array with nvr = %zu", fn, nvr);
+        return fmi2Error;
+    }
+    if (s->d.state == ST_INITIALIZATION && !s->d.initialized) {
+        fmi2Status st = initialize(s);
+        if (st > fmi2Warning) return fail(s);
+    }
+    return fmi2OK;
+}
+
+static fmi2Status before_set(Slave *s, size_t nvr, const void *vr, const void *value, const char *fn) {
+    if (!allowed(s, MASK_SET, fn)) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) {
+        LOG_ERROR(s, "%s: NULL array with nvr = %zu", fn, nvr);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+static const VarInfo *lookup_for_set(Slave *s, fmi2ValueReference vr, VarType t, const char *fn) {
+    const VarInfo *v = lookup(s, vr, t, fn);
+    if (v && !settable(s, v)) {
+        LOG_ERROR(s, "%s: variable %s cannot be set in this state (FMI 2.0 allows setting "
+                  "parameters and inputs before initialization ends, then inputs only)", fn, v->name);
+        return NULL;
+    }
+    if (v && s->d.state == ST_INITIALIZATION) s->d.initialized = 0;
+    return v;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    Slave *s = c;
+    if (before_get(s, nvr, vr, value, "fmi2GetReal") != fmi2OK) return fmi2Error;
+    for (size_t k = 0; k < nvr; k++) {
+        const VarInfo *v = lookup(s, vr[k], T_REAL, "fmi2GetReal");
+        if (!v) return fmi2Error;
+        value[k] = s->d.r[v->index];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
+    Slave *s = c;
+    if (before_get(s, nvr, vr, value, "fmi2GetInteger") != fmi2OK) return fmi2Error;
+    for (size_t k = 0; k < nvr; k++) {
+        const VarInfo *v = lookup(s, vr[k], T_INTEGER, "fmi2GetInteger");
+        if (!v) return fmi2Error;
+        value[k] = s->d.i[v->index];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
+    Slave *s = c;
+    if (before_get(s, nvr, vr, value, "fmi2GetBoolean") != fmi2OK) return fmi2Error;
+    for (size_t k = 0; k < nvr; k++) {
+        const VarInfo *v = lookup(s, vr[k], T_BOOLEAN, "fmi2GetBoolean");
+        if (!v) return fmi2Error;
+        value[k] = s->d.b[v->index] ? fmi2True : fmi2False;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
+    Slave *s = c;
+    if (before_get(s, nvr, vr, value, "fmi2GetString") != fmi2OK) return fmi2Error;
+    for (size_t k = 0; k < nvr; k++) {
+        const VarInfo *v = lookup(s, vr[k], T_STRING, "fmi2GetString");
+        if (!v) return fmi2Error;
+        value[k] = s->s[v->index];
+    }
+    return fmi2OK;
+}
+
+/* A set call either applies every value or, on the first bad one, stops with fmi2Error;
+ * the values before it stay set (FMI 2.0 leaves this open; the error is logged by name). */
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    Slave *s = c;
+    if (before_set(s, nvr, vr, value, "fmi2SetReal") != fmi2OK) return fmi2Error;
+    for (size_t k = 0; k < nvr; k++) {
+        const VarInfo *v = lookup_for_set(s, vr[k], T_REAL, "fmi2SetReal");
+        if (!v) return fmi2Error;
+        s->d.r[v->index] = value[k];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
+    Slave *s = c;
+    if (before_set(s, nvr, vr, value, "fmi2SetInteger") != fmi2OK) return fmi2Error;
+    for (size_t k = 0; k < nvr; k++) {
+        const VarInfo *v = lookup_for_set(s, vr[k], T_INTEGER, "fmi2SetInteger");
+        if (!v) return fmi2Error;
+        s->d.i[v->index] = value[k];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
+    Slave *s = c;
+    if (before_set(s, nvr, vr, value, "fmi2SetBoolean") != fmi2OK) return fmi2Error;
+    for (size_t k = 0; k < nvr; k++) {
+        const VarInfo *v = lookup_for_set(s, vr[k], T_BOOLEAN, "fmi2SetBoolean");
+        if (!v) return fmi2Error;
+        s->d.b[v->index] = value[k] ? 1 : 0;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
+    Slave *s = c;
+    if (before_set(s, nvr, vr, value, "fmi2SetString") != fmi2OK) return fmi2Error;
+    for (size_t k = 0; k < nvr; k++) {
+        const VarInfo *v = lookup_for_set(s, vr[k], T_STRING, "fmi2SetString");
+        if (!v) return fmi2Error;
+        if (!value[k]) {
+            LOG_ERROR(s, "fmi2SetString: NULL string for %s", v->name);
+            return fmi2Error;
+        }
+        char *copy = dup_string(value[k]);
+        if (!copy) {
+            LOG_ERROR(s, "fmi2SetString: out of memory");
+            return fmi2Error;
+        }
+        free(s->s[v->index]);
+        s->s[v->index] = copy;
+    }
+    return fmi2OK;
+}
+
+/* ---- FMU states ---------------------------------------------------------------------- */
+
+typedef struct {
+    SlaveData d;
+    char *s[N_STRING_ALLOC];
+} Snapshot;
+
+static void free_snapshot(Snapshot *p) {
+    if (!p) return;
+    for (int k = 0; k < N_STRING_ALLOC; k++) free(p->s[k]);
+    free(p);
+}
+
+static int copy_strings(char *dst[], char *const src[]) {
+    for (int k = 0; k < N_STRING_ALLOC; k++) {
+        char *c = src[k] ? dup_string(src[k]) : NULL;
+        if (src[k] && !c) return 0;
+        free(dst[k]);
+        dst[k] = c;
+    }
+    return 1;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    Slave *s = c;
+    if (!allowed(s, MASK_STATE_SAVE, "fmi2GetFMUstate")) return fmi2Error;
+    if (!FMUstate) {
+        LOG_ERROR(s, "fmi2GetFMUstate: FMUstate is NULL");
+        return fmi2Error;
+    }
+    Snapshot *p = *FMUstate ? (Snapshot *)*FMUstate : calloc(1, sizeof *p);
+    if (!p || !copy_strings(p->s, s->s)) {
+        LOG_ERROR(s, "fmi2GetFMUstate: out of memory");
+        return fmi2Error;
+    }
+    p->d = s->d;
+    *FMUstate = p;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
+    Slave *s = c;
+    if (!allowed(s, MASK_STATE_SAVE, "fmi2SetFMUstate")) return fmi2Error;
+    if (!FMUstate) {
+        LOG_ERROR(s, "fmi2SetFMUstate: FMUstate is NULL");
+        return fmi2Error;
+    }
+    Snapshot *p = FMUstate;
+    if (!copy_strings(s->s, p->s)) {
+        LOG_ERROR(s, "fmi2SetFMUstate: out of memory");
+        return fmi2Error;
+    }
+    s->d = p->d;
+    /* a state saved after initialization needs the derived resources (e.g. a loaded table) */
+    if (s->d.initialized && !s->resources_ready) {
+        s->d.initialized = 0;
+        if (initialize(s) > fmi2Warning) return fail(s);
+        s->d = p->d;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    Slave *s = c;
+    if (!allowed(s, MASK_STATE_SAVE, "fmi2FreeFMUstate")) return fmi2Error;
+    if (FMUstate) {
+        free_snapshot(*FMUstate);
+        *FMUstate = NULL;
+    }
+    return fmi2OK;
+}
+
+/* Serialized layout: magic, GUID, sizeof(SlaveData), SlaveData, then each string as a
+ * uint32 length (0xFFFFFFFF for NULL) and its bytes. Same build, same machine type only. */
+static const char MAGIC[8] = {'T', 'R', 'U', 'C', 'K', 'F', 'M', '1'};
+
+static size_t serialized_size(const Snapshot *p) {
+    size_t n = sizeof MAGIC + sizeof MODEL_GUID + sizeof(uint32_t) + sizeof(SlaveData);
+    for (int k = 0; k < N_STRING_ALLOC; k++)
+        n += sizeof(uint32_t) + (p->s[k] ? strlen(p->s[k]) : 0);
+    return n;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
+    Slave *s = c;
+    if (!allowed(s, MASK_STATE_SAVE, "fmi2SerializedFMUstateSize")) return fmi2Error;
+    if (!FMUstate || !size) {
+        LOG_ERROR(s, "fmi2SerializedFMUstateSize: NULL argument");
+        return fmi2Error;
+    }
+    *size = serialized_size(FMUstate);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
+                                 size_t size) {
+    Slave *s = c;
+    if (!allowed(s, MASK_STATE_SAVE, "fmi2SerializeFMUstate")) return fmi2Error;
+    if (!FMUstate || !serializedState) {
+        LOG_ERROR(s, "fmi2SerializeFMUstate: NULL argument");
+        return fmi2Error;
+    }
+    Snapshot *p = FMUstate;
+    if (size != serialized_size(p)) {
+        LOG_ERROR(s, "fmi2SerializeFMUstate: size %zu, expected %zu", size, serialized_size(p));
+        return fmi2Error;
+    }
+    char *o = serializedState;
+    uint32_t n = sizeof(SlaveData);
+    memcpy(o, MAGIC, sizeof MAGIC); o += sizeof MAGIC;
+    memcpy(o, MODEL_GUID, sizeof MODEL_GUID); o += sizeof MODEL_GUID;
+    memcpy(o, &n, sizeof n); o += sizeof n;
+    memcpy(o, &p->d, sizeof p->d); o += sizeof p->d;
+    for (int k = 0; k < N_STRING_ALLOC; k++) {
+        uint32_t len = p->s[k] ? (uint32_t)strlen(p->s[k]) : 0xFFFFFFFFu;
+        memcpy(o, &len, sizeof len); o += sizeof len;
+        if (p->s[k]) { memcpy(o, p->s[k], len); o += len; }
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate) {
+    Slave *s = c;
+    if (!allowed(s, MASK_STATE_SAVE, "fmi2DeSerializeFMUstate")) return fmi2Error;
+    if (!serializedState || !FMUstate) {
+        LOG_ERROR(s, "fmi2DeSerializeFMUstate: NULL argument");
+        return fmi2Error;
+    }
+    const char *in = serializedState, *end = serializedState + size;
+    uint32_t n;
+    size_t head = sizeof MAGIC + sizeof MODEL_GUID + sizeof n;
+    if (size < head + sizeof(SlaveData) || memcmp(in, MAGIC, sizeof MAGIC) != 0 ||
+        memcmp(in + sizeof MAGIC, MODEL_GUID, sizeof MODEL_GUID) != 0) {
+        LOG_ERROR(s, "fmi2DeSerializeFMUstate: not a serialized state of this FMU build");
+        return fmi2Error;
+    }
+    memcpy(&n, in + sizeof MAGIC + sizeof MODEL_GUID, sizeof n);
+    if (n != sizeof(SlaveData)) {
+        LOG_ERROR(s, "fmi2DeSerializeFMUstate: state size %u, expected %zu", n, sizeof(SlaveData));
+        return fmi2Error;
+    }
+    Snapshot *p = calloc(1, sizeof *p);
+    if (!p) {
+        LOG_ERROR(s, "fmi2DeSerializeFMUstate: out of memory");
+        return fmi2Error;
+    }
+    in += head;
+    memcpy(&p->d, in, sizeof p->d);
+    in += sizeof p->d;
+    for (int k = 0; k < N_STRING_ALLOC; k++) {
+        uint32_t len;
+        if (end - in < (ptrdiff_t)sizeof len) goto truncated;
+        memcpy(&len, in, sizeof len);
+        in += sizeof len;
+        if (len == 0xFFFFFFFFu) continue;
+        if ((size_t)(end - in) < len) goto truncated;
+        p->s[k] = malloc((size_t)len + 1);
+        if (!p->s[k]) goto truncated;
+        memcpy(p->s[k], in, len);
+        p->s[k][len] = '\0';
+        in += len;
+    }
+    if (*FMUstate) free_snapshot(*FMUstate);
+    *FMUstate = p;
+    return fmi2OK;
+truncated:
+    free_snapshot(p);
+    LOG_ERROR(s, "fmi2DeSerializeFMUstate: serialized state is truncated or corrupt");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                        size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    LOG_ERROR((Slave *)c, "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=false)");
+    return fmi2Error;
+}
+
+/* ---- co-simulation ------------------------------------------------------------------- */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    Slave *s = c;
+    if (!allowed(s, ST_INSTANTIATED | ST_INITIALIZATION | ST_STEP_COMPLETE,
+                 "fmi2SetRealInputDerivatives"))
+        return fmi2Error;
+    if (nvr > 0 && (!vr || !order || !value)) {
+        LOG_ERROR(s, "fmi2SetRealInputDerivatives: NULL array with nvr = %zu", nvr);
+        return fmi2Error;
+    }
+    for (size_t k = 0; k < nvr; k++) {
+        const VarInfo *v = lookup(s, vr[k], T_REAL, "fmi2SetRealInputDerivatives");
+        if (!v) return fmi2Error;
+        if (v->causality != C_INPUT) {
+            LOG_ERROR(s, "fmi2SetRealInputDerivatives: %s is not an input", v->name);
+            return fmi2Error;
+        }
+        if (order[k] != 1) {
+            LOG_ERROR(s, "fmi2SetRealInputDerivatives: order %d for %s; only first derivatives "
+                      "are used (canInterpolateInputs)", (int)order[k], v->name);
+            return fmi2Error;
+        }
+        s->d.dr[v->index] = value[k];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    LOG_ERROR((Slave *)c, "fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder=0)");
+    return fmi2Error;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    Slave *s = c;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!allowed(s, ST_STEP_COMPLETE, "fmi2DoStep")) return fmi2Error;
+    double t = currentCommunicationPoint, h = communicationStepSize;
+    if (!isfinite(t) || !isfinite(h) || !(h > 0)) {
+        LOG_ERROR(s, "fmi2DoStep: communication step size %g at t = %g: it must be a finite "
+                  "number > 0", h, t);
+        return fmi2Error;
+    }
+    double tol = 1e-9 * (fabs(s->d.time) > 1 ? fabs(s->d.time) : 1.0);
+    if (fabs(t - s->d.time) > tol) {
+        LOG_ERROR(s, "fmi2DoStep: current communication point %.17g does not match the FMU "
+                  "time %.17g", t, s->d.time);
+        return fmi2Error;
+    }
+    for (int vr = 0; vr < N_VARS; vr++) {
+        const VarInfo *v = &MODEL_VARS[vr];
+        if (v->causality != C_INPUT || v->type != T_REAL) continue;
+        if (!isfinite(s->d.r[v->index]) || !isfinite(s->d.dr[v->index])) {
+            LOG_ERROR(s, "fmi2DoStep: input %s = %g (derivative %g) is not a finite number at t = %g",
+                      v->name, s->d.r[v->index], s->d.dr[v->index], t);
+            return fmi2Error;
+        }
+    }
+    fmi2Status st = model_do_step(s, s->d.time, h);
+    if (st > fmi2Warning) return fail(s);
+    s->d.time += h;
+    memset(s->d.dr, 0, sizeof s->d.dr); /* input derivatives apply to one step only */
+    return st;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    LOG_ERROR((Slave *)c, "fmi2CancelStep: fmi2DoStep never runs asynchronously here");
+    return fmi2Error;
+}
+
+static fmi2Status status_query(Slave *s, const char *fn) {
+    if (!allowed(s, ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR, fn)) return fmi2Error;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    if (status_query(c, "fmi2GetStatus") != fmi2OK || !value) return fmi2Error;
+    if (s != fmi2DoStepStatus) return fmi2Discard;
+    *value = fmi2OK; /* doStep is synchronous: it is never pending */
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    if (status_query(c, "fmi2GetRealStatus") != fmi2OK || !value) return fmi2Error;
+    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    *value = ((Slave *)c)->d.time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    (void)s; (void)value;
+    return status_query(c, "fmi2GetIntegerStatus") == fmi2OK ? fmi2Discard : fmi2Error;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    if (status_query(c, "fmi2GetBooleanStatus") != fmi2OK || !value) return fmi2Error;
+    if (s != fmi2Terminated) return fmi2Discard;
+    *value = fmi2False; /* the FMU never asks to end the simulation */
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    (void)s; (void)value;
+    return status_query(c, "fmi2GetStringStatus") == fmi2OK ? fmi2Discard : fmi2Error;
+}

@@ -1,0 +1,125 @@
+"""The variable list of an FMU, written once.
+
+Every model folder in ``fmu_src/`` has a ``spec.py`` that builds a :class:`ModelSpec`.
+``build_fmu.py`` turns it into both ``modelDescription.xml`` and the C header
+``model_vars.h`` (value references, start values, validity checks), so the two cannot
+disagree.  Nothing here knows about a particular model.
+"""
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+TYPES = ("Real", "Integer", "Boolean", "String")
+CHECKS = (None, "finite", "positive", "nonnegative", "fraction")
+
+# Units used by the models, with their SI base-unit exponents (FMI 2.0 <BaseUnit>).
+UNITS = {
+    "m": {"m": 1},
+    "s": {"s": 1},
+    "kg": {"kg": 1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "rad": {"rad": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "rad/s": {"rad": 1, "s": -1},
+    "m3": {"m": 3},
+    "1": {},
+}
+
+
+@dataclass
+class Var:
+    """One FMI scalar variable."""
+
+    name: str
+    type: str = "Real"
+    causality: str = "local"      # parameter, calculatedParameter, input, output, local
+    variability: str = "continuous"
+    start: float | int | bool | str | None = None
+    unit: str | None = None
+    description: str = ""
+    check: str | None = None      # validity rule applied when initialization ends
+
+    def __post_init__(self):
+        if self.type not in TYPES:
+            raise ValueError(f"{self.name}: unknown type {self.type!r}")
+        if self.check not in CHECKS:
+            raise ValueError(f"{self.name}: unknown check {self.check!r}")
+        if self.unit is not None and self.unit not in UNITS:
+            raise ValueError(f"{self.name}: unit {self.unit!r} is not in fmuspec.UNITS")
+        if self.causality in ("parameter", "input") and self.start is None:
+            raise ValueError(f"{self.name}: a {self.causality} needs a start value")
+
+    @property
+    def initial(self) -> str | None:
+        if self.causality == "parameter":
+            return "exact"
+        if self.causality in ("calculatedParameter", "output", "local"):
+            return "calculated"
+        return None  # inputs carry a start value and no initial attribute
+
+    @property
+    def c_name(self) -> str:
+        """C identifier: ``wheel[2].tireForce`` -> ``wheel_2_tireForce``."""
+        return re.sub(r"[^0-9A-Za-z]+", "_", self.name).strip("_")
+
+
+@dataclass
+class ModelSpec:
+    identifier: str
+    description: str
+    variables: list[Var]
+    sources: list[Path]                 # C files compiled into the FMU (and shipped in sources/)
+    headers: list[Path] = field(default_factory=list)  # headers shipped in sources/
+    state_header: str = ""              # header defining the model's ModelState / ModelResources
+    constants: dict[str, int] = field(default_factory=dict)  # extra #defines in model_vars.h
+    can_interpolate_inputs: bool = True
+    default_step: float = 0.005
+    default_stop: float = 10.0
+
+    def __post_init__(self):
+        names = [v.name for v in self.variables]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ValueError(f"{self.identifier}: duplicate variable names {sorted(dup)}")
+
+    def by_type(self, type_: str) -> list[Var]:
+        return [v for v in self.variables if v.type == type_]
+
+    def value_references(self) -> dict[str, tuple[int, int]]:
+        """name -> (value reference, index in its type's value array).
+
+        Value references are unique over all types: Reals first, then Integers, Booleans,
+        Strings, each in the order of the variable list.
+        """
+        out, vr = {}, 0
+        for t in TYPES:
+            for k, v in enumerate(self.by_type(t)):
+                out[v.name] = (vr, k)
+                vr += 1
+        return out
+
+
+def parameters_from_toml(path: Path) -> list[Var]:
+    """FMU parameters from a parameter file (one entry per parameter, in file order)."""
+    with open(path, "rb") as f:
+        table = tomllib.load(f)
+    out = []
+    for name, entry in table.items():
+        try:
+            value = float(entry["value"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: parameter {name!r} has no numeric 'value'") from exc
+        if "provenance" not in entry:
+            raise ValueError(f"{path}: parameter {name!r} has no 'provenance'")
+        desc = entry.get("note", "")
+        desc = f"[{entry['provenance']}] {desc}".strip()
+        out.append(Var(name, "Real", "parameter", "fixed", value, entry.get("unit"), desc,
+                       entry.get("check")))
+    return out

@@ -1,0 +1,113 @@
+/* The FMU side of every truck: initialization, doStep and outputs (slave.h API). */
+#include <math.h>
+#include <string.h>
+
+#include "truck.h"
+
+#define MAX_SUBSTEPS 10000000 /* per doStep: a larger request is refused, not run for hours */
+
+double truck_damper(double damping_ratio, double spring, double axle_mass) {
+    return 2.0 * damping_ratio * sqrt(spring * 0.5 * axle_mass);
+}
+
+static void read_road(const Slave *s, double z[], double dz[]) {
+    for (int w = 0; w < N_WHEELS; w++) {
+        z[w] = s->d.r[R_wheel_zRoad(w + 1)];
+        dz[w] = s->d.dr[R_wheel_zRoad(w + 1)];
+    }
+}
+
+static void write_outputs(Slave *s, const double z[], const double dz[]) {
+    const Vehicle *v = &s->d.m.v;
+    const double *y = s->d.m.y;
+    VehicleForces f;
+    veh_forces(v, y, z, dz, &f);
+    double *r = s->d.r;
+    for (int w = 0; w < N_WHEELS; w++) {
+        int i = w + 1;
+        r[R_wheel_x(i)] = r[R_startPosition] + v->offset[w] + s->d.m.travel;
+        r[R_wheel_tireForce(i)] = f.tire[w];
+        r[R_wheel_suspensionForce(i)] = f.susp[w];
+        r[R_wheel_frictionForce(i)] = f.fric[w];
+        r[R_wheel_suspensionDeflection(i)] = f.comp[w] - v->c_static[w];
+        s->d.b[B_wheel_contact(i)] = f.contact[w];
+    }
+    for (int j = 0; j < N_AXLES; j++) {
+        int a = j + 1, c = v->axle_coord[j];
+        r[R_axle_tireForce(a)] = f.tire[2 * j] + f.tire[2 * j + 1];
+        r[R_axle_suspensionForce(a)] = f.susp[2 * j] + f.susp[2 * j + 1];
+        r[R_axle_z(a)] = y[c] - v->q_static[c];
+        r[R_axle_roll(a)] = y[c + 1] - v->q_static[c + 1];
+        r[R_axle_vz(a)] = y[v->n + c];
+        r[R_axle_rollRate(a)] = y[v->n + c + 1];
+    }
+#ifdef R_fifthWheel_force
+    r[R_fifthWheel_force] = f.kingpin;
+#endif
+    double dq[VEH_MAX_COORD];
+    for (int k = 0; k < v->n; k++) dq[k] = y[k] - v->q_static[k];
+    truck_body_outputs(s, v, dq, y + v->n);
+}
+
+fmi2Status model_initialize(Slave *s) {
+    char err[512] = "";
+    ModelState *m = &s->d.m;
+    memset(m, 0, sizeof *m);
+    if (!truck_build(s, &m->v, err, sizeof err) || !veh_finalize(&m->v, err, sizeof err)) {
+        LOG_ERROR(s, "initialization: %s", err);
+        return fmi2Error;
+    }
+    double z[VEH_MAX_WHEELS], dz[VEH_MAX_WHEELS];
+    read_road(s, z, dz);
+    if (!veh_equilibrium(&m->v, z, m->y, err, sizeof err)) {
+        LOG_ERROR(s, "initialization: %s", err);
+        return fmi2Error;
+    }
+    m->travel = 0;
+    double *r = s->d.r;
+    for (int w = 0; w < N_WHEELS; w++) {
+        r[R_wheel_tireForceStatic(w + 1)] = m->v.tire_static[w];
+        r[R_wheel_suspensionForceStatic(w + 1)] = m->v.susp_static[w];
+        r[R_wheel_offset(w + 1)] = m->v.offset[w];
+    }
+    for (int j = 0; j < N_AXLES; j++) {
+        r[R_axle_tireForceStatic(j + 1)] = m->v.tire_static[2 * j] + m->v.tire_static[2 * j + 1];
+        r[R_axle_suspensionForceStatic(j + 1)] = m->v.susp_static[2 * j] + m->v.susp_static[2 * j + 1];
+        r[R_axle_damperCoefficient(j + 1)] = m->v.cs[2 * j];
+    }
+#ifdef R_fifthWheel_forceStatic
+    r[R_fifthWheel_forceStatic] = m->v.kingpin_static;
+#endif
+    memset(dz, 0, sizeof dz);
+    write_outputs(s, z, dz);
+    return fmi2OK;
+}
+
+fmi2Status model_do_step(Slave *s, double t, double h) {
+    ModelState *m = &s->d.m;
+    double substeps = ceil(h / s->d.r[R_solverStep] * (1 - 1e-12));
+    if (substeps > MAX_SUBSTEPS) {
+        LOG_ERROR(s, "fmi2DoStep: communication step %g s needs %.0f RK4 substeps of at most "
+                  "solverStep = %g s; at most %d are allowed per step", h, substeps,
+                  s->d.r[R_solverStep], MAX_SUBSTEPS);
+        return fmi2Error;
+    }
+    int n_sub = substeps < 1 ? 1 : (int)substeps;
+    double z[VEH_MAX_WHEELS], dz[VEH_MAX_WHEELS];
+    read_road(s, z, dz);
+    veh_integrate(&m->v, m->y, z, dz, h, n_sub);
+    double v0 = s->d.r[R_speed], a = s->d.dr[R_speed];
+    m->travel += v0 * h + 0.5 * a * h * h;
+    for (int k = 0; k < veh_state_size(&m->v); k++) {
+        if (!isfinite(m->y[k])) {
+            LOG_ERROR(s, "fmi2DoStep: the solution diverged between t = %g and %g; reduce "
+                      "solverStep (now %g s)", t, t + h, s->d.r[R_solverStep]);
+            return fmi2Error;
+        }
+    }
+    for (int w = 0; w < N_WHEELS; w++) z[w] += dz[w] * h;
+    write_outputs(s, z, dz);
+    return fmi2OK;
+}
+
+void model_free_resources(Slave *s) { (void)s; }

@@ -1,0 +1,92 @@
+"""The interface every truck FMU shares (docs/interface.md), built from its parameter file.
+
+The variable order fixes the value references; families such as ``wheel[i].tireForce``
+are contiguous so that the C model can index them (``R_wheel_tireForce(i)``).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from fmuspec import ModelSpec, Var, parameters_from_toml
+
+HERE = Path(__file__).parent
+
+# Solver and set-up settings common to every truck (the vehicle data live in parameters.toml).
+COMMON_PARAMETERS = [
+    Var("gravity", "Real", "parameter", "fixed", 9.80665, "m/s2", "gravitational acceleration",
+        "positive"),
+    Var("solverStep", "Real", "parameter", "fixed", 5e-4, "s",
+        "largest internal RK4 step; each communication step is split into equal substeps "
+        "no longer than this (default from the convergence study in docs/numerics.md)", "positive"),
+    Var("startPosition", "Real", "parameter", "fixed", 0.0, "m",
+        "longitudinal road position of wheel 1's contact point at the start time", "finite"),
+]
+
+
+def _family(n, pattern, **kw):
+    return [Var(pattern.format(i=i), **kw) for i in range(1, n + 1)]
+
+
+def truck_model(identifier: str, description: str, n_axles: int, bodies: list[str],
+                folder: Path, extra_outputs=(), extra_calculated=()) -> ModelSpec:
+    nw = 2 * n_axles
+    out = dict(type="Real", causality="output", variability="continuous")
+    calc = dict(type="Real", causality="calculatedParameter", variability="fixed")
+    v: list[Var] = []
+    v += parameters_from_toml(folder / "parameters.toml")
+    v += COMMON_PARAMETERS
+    # inputs
+    v.append(Var("speed", "Real", "input", "continuous", 0.0, "m/s",
+                 "forward speed (may vary in time)"))
+    v += _family(nw, "wheel[{i}].zRoad", type="Real", causality="input", variability="continuous",
+                 start=0.0, unit="m",
+                 description="road elevation under the wheel, upward positive (add deck deflection here)")
+    # wheel outputs
+    v += _family(nw, "wheel[{i}].x", unit="m", description="longitudinal road position of the contact point", **out)
+    v += _family(nw, "wheel[{i}].tireForce", unit="N", description="tire force, compression positive", **out)
+    v += _family(nw, "wheel[{i}].suspensionForce", unit="N",
+                 description="suspension force (spring + damper + friction), compression positive", **out)
+    v += _family(nw, "wheel[{i}].frictionForce", unit="N",
+                 description="interleaf friction part of the suspension force", **out)
+    v += _family(nw, "wheel[{i}].suspensionDeflection", unit="m",
+                 description="suspension compression relative to the static position", **out)
+    v += _family(nw, "wheel[{i}].contact", type="Boolean", causality="output", variability="discrete",
+                 description="true while the tire touches the road")
+    v += _family(n_axles, "axle[{i}].tireForce", unit="N", description="sum of the axle's two tire forces", **out)
+    v += _family(n_axles, "axle[{i}].suspensionForce", unit="N",
+                 description="sum of the axle's two suspension forces", **out)
+    # motions relative to the flat-road static position
+    for b in bodies:
+        v += [Var(f"{b}.z", unit="m", description="vertical displacement of the CG", **out),
+              Var(f"{b}.pitch", unit="rad", description="pitch, nose up positive", **out),
+              Var(f"{b}.roll", unit="rad", description="roll, left side up positive", **out),
+              Var(f"{b}.vz", unit="m/s", description="vertical velocity of the CG", **out),
+              Var(f"{b}.pitchRate", unit="rad/s", **out),
+              Var(f"{b}.rollRate", unit="rad/s", **out)]
+    v += _family(n_axles, "axle[{i}].z", unit="m", description="vertical displacement of the axle", **out)
+    v += _family(n_axles, "axle[{i}].roll", unit="rad", description="axle roll, left side up positive", **out)
+    v += _family(n_axles, "axle[{i}].vz", unit="m/s", **out)
+    v += _family(n_axles, "axle[{i}].rollRate", unit="rad/s", **out)
+    v += list(extra_outputs)
+    # static values (flat road): the R_s of the impact factor
+    v += _family(nw, "wheel[{i}].tireForceStatic", unit="N", description="static tire force on a flat road", **calc)
+    v += _family(nw, "wheel[{i}].suspensionForceStatic", unit="N",
+                 description="static suspension force on a flat road", **calc)
+    v += _family(n_axles, "axle[{i}].tireForceStatic", unit="N", **calc)
+    v += _family(n_axles, "axle[{i}].suspensionForceStatic", unit="N", **calc)
+    v += _family(n_axles, "axle[{i}].damperCoefficient", unit="N.s/m",
+                 description="per side: 2 dampingRatio sqrt(springStiffness x mass/2)", **calc)
+    v += _family(nw, "wheel[{i}].offset", unit="m",
+                 description="longitudinal position of the contact point relative to wheel 1 (negative behind)",
+                 **calc)
+    v += list(extra_calculated)
+    return ModelSpec(
+        identifier=identifier,
+        description=description,
+        variables=v,
+        sources=[HERE.parent / "common" / "fmi2_slave.c", HERE / "vehicle.c", HERE / "truck.c",
+                 folder / "model.c"],
+        headers=[HERE.parent / "common" / "slave.h", HERE / "vehicle.h", HERE / "truck.h"],
+        state_header="vehicle.h",
+        constants={"N_AXLES": n_axles, "N_WHEELS": nw},
+    )
