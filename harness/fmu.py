@@ -1,0 +1,216 @@
+"""One FMI 2.0 co-simulation instance, loaded with fmpy, with fast batched access.
+
+The master calls the FMU through fmpy's low-level functions with value-reference and value
+arrays allocated once, so a communication step costs one ctypes call per direction.
+"""
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+import threading
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2StepFinishedTYPE,
+                       fmi2Real, fmi2ValueReference, fmi2Integer, fmi2Boolean, calloc, free)
+from fmpy.logging import addLoggerProxy
+
+
+class FMUError(RuntimeError):
+    """An FMU call failed; the message carries what the FMU logged."""
+
+
+_extracted: dict[str, tuple[str, object]] = {}
+_lock = threading.Lock()
+
+
+def load(path: str | Path):
+    """Extract an FMU once per process; returns (unzip dir, model description)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"FMU not found: {path}")
+    key = f"{path.resolve()}:{path.stat().st_mtime_ns}"
+    with _lock:
+        if key not in _extracted:
+            md = read_model_description(str(path))
+            unzip = extract(str(path), unzipdir=tempfile.mkdtemp(prefix=f"{path.stem}-"))
+            _extracted[key] = (unzip, md)
+        return _extracted[key]
+
+
+def cleanup():
+    with _lock:
+        for unzip, _ in _extracted.values():
+            shutil.rmtree(unzip, ignore_errors=True)
+        _extracted.clear()
+
+
+class FMUInstance:
+    """An instantiated co-simulation FMU.
+
+    ``params`` maps variable names to start values (parameters or inputs); they are set
+    before initialization. Errors raise :class:`FMUError` with the FMU's own log lines.
+    """
+
+    def __init__(self, path: str | Path, name: str = "instance", params: dict | None = None,
+                 logging: bool = False):
+        self.path = Path(path)
+        self.unzip, self.md = load(self.path)
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.messages: list[str] = []
+        self._fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip,
+                              modelIdentifier=self.md.coSimulation.modelIdentifier,
+                              instanceName=name)
+        # fmpy raises on a failing call; keep the FMU's log so errors say why
+        self._logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = self._logger
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks.stepFinished = fmi2StepFinishedTYPE()
+        addLoggerProxy(ctypes.byref(self._callbacks))  # formats printf-style messages natively
+        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
+        self.time = 0.0
+        self._alive = True
+        if params:
+            self.set(params)
+
+    # ---- logging and errors --------------------------------------------------------
+    def _log(self, env, instance, status, category, message):
+        self.messages.append(message.decode(errors="replace"))
+
+    def _call(self, what, fn, *args):
+        n = len(self.messages)
+        try:
+            return fn(*args)
+        except Exception as exc:  # fmpy raises a plain Exception with the status
+            log = "; ".join(self.messages[n:]) or str(exc)
+            raise FMUError(f"{self.path.name}: {what}: {log}") from None
+
+    # ---- variables -------------------------------------------------------------------
+    def variable(self, name: str):
+        try:
+            return self.vars[name]
+        except KeyError:
+            raise KeyError(f"{self.path.name} has no variable {name!r}") from None
+
+    def set(self, values: dict):
+        """Set variables by name (Real, Integer, Boolean, String)."""
+        for name, value in values.items():
+            v = self.variable(name)
+            vr = [v.valueReference]
+            if v.type == "Real":
+                self._call(f"set {name}", self._fmu.setReal, vr, [float(value)])
+            elif v.type in ("Integer", "Enumeration"):
+                if isinstance(value, float) and not value.is_integer():
+                    raise ValueError(f"{name} is an Integer; got {value}")
+                self._call(f"set {name}", self._fmu.setInteger, vr, [int(value)])
+            elif v.type == "Boolean":
+                self._call(f"set {name}", self._fmu.setBoolean, vr, [bool(value)])
+            else:
+                self._call(f"set {name}", self._fmu.setString, vr, [str(value)])
+
+    def get(self, name: str):
+        v = self.variable(name)
+        getter = {"Real": self._fmu.getReal, "Integer": self._fmu.getInteger,
+                  "Boolean": self._fmu.getBoolean, "String": self._fmu.getString}[v.type]
+        value = self._call(f"get {name}", getter, [v.valueReference])[0]
+        return value.decode() if isinstance(value, bytes) else value
+
+    # ---- life cycle ------------------------------------------------------------------
+    def initialize(self, start_time: float = 0.0):
+        self.time = start_time
+        self._call("setup", self._fmu.setupExperiment, None, start_time)
+        self._call("enter initialization", self._fmu.enterInitializationMode)
+        self._call("exit initialization", self._fmu.exitInitializationMode)
+
+    def do_step(self, h: float):
+        self._call(f"doStep at t = {self.time:g}", self._fmu.doStep, self.time, h)
+        self.time += h
+
+    def get_state(self):
+        return self._call("get state", self._fmu.getFMUstate)
+
+    def set_state(self, state, time: float):
+        self._call("set state", self._fmu.setFMUstate, state)
+        self.time = time
+
+    def free_state(self, state):
+        self._call("free state", self._fmu.freeFMUstate, state)
+
+    def terminate(self):
+        if self._alive:
+            self._alive = False
+            try:
+                self._fmu.terminate()
+            except Exception:
+                pass  # terminating an instance in error state is refused; free it anyway
+            self._fmu.freeInstance()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.terminate()
+
+    # ---- batched access for the master ------------------------------------------------
+    def real_port(self, names: list[str]) -> "RealPort":
+        return RealPort(self, names)
+
+    def bool_port(self, names: list[str]) -> "BoolPort":
+        return BoolPort(self, names)
+
+
+class RealPort:
+    """A fixed list of Real variables, read or written in one call; ``values`` is numpy."""
+
+    def __init__(self, inst: FMUInstance, names: list[str]):
+        for n in names:
+            if inst.variable(n).type != "Real":
+                raise TypeError(f"{n} is not a Real")
+        self.inst, self.names, self.n = inst, list(names), len(names)
+        self._vr = (fmi2ValueReference * self.n)(*[inst.variable(n).valueReference for n in names])
+        self._buf = (fmi2Real * self.n)()
+        self._order = (fmi2Integer * self.n)(*([1] * self.n))
+        self._dbuf = (fmi2Real * self.n)()
+        self.values = np.ctypeslib.as_array(self._buf) if self.n else np.zeros(0)
+        self.derivatives = np.ctypeslib.as_array(self._dbuf) if self.n else np.zeros(0)
+        fmu = inst._fmu
+        self._get, self._set, self._setd, self._c = (fmu.fmi2GetReal, fmu.fmi2SetReal,
+                                                     fmu.fmi2SetRealInputDerivatives, fmu.component)
+
+    def read(self) -> np.ndarray:
+        if self.n:
+            self.inst._call("getReal", self._get, self._c, self._vr, self.n, self._buf)
+        return self.values
+
+    def write(self, values=None):
+        if values is not None:
+            self.values[:] = values
+        if self.n:
+            self.inst._call("setReal", self._set, self._c, self._vr, self.n, self._buf)
+
+    def write_derivatives(self, derivatives=None):
+        if derivatives is not None:
+            self.derivatives[:] = derivatives
+        if self.n:
+            self.inst._call("setRealInputDerivatives", self._setd, self._c, self._vr, self.n,
+                            self._order, self._dbuf)
+
+
+class BoolPort:
+    def __init__(self, inst: FMUInstance, names: list[str]):
+        self.inst, self.names, self.n = inst, list(names), len(names)
+        self._vr = (fmi2ValueReference * self.n)(*[inst.variable(n).valueReference for n in names])
+        self._buf = (fmi2Boolean * self.n)()
+        self.values = np.ctypeslib.as_array(self._buf) if self.n else np.zeros(0, dtype=np.int32)
+        self._get, self._c = inst._fmu.fmi2GetBoolean, inst._fmu.component
+
+    def read(self) -> np.ndarray:
+        if self.n:
+            self.inst._call("getBoolean", self._get, self._c, self._vr, self.n, self._buf)
+        return self.values
+

@@ -1,0 +1,30 @@
+"""Shared fixtures: the FMUs are built once per test session with build_fmu.py."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+TESTS = Path(__file__).resolve().parent
+for p in (ROOT, TESTS):
+    if str(p) not in sys.path:
+        sys.path.insert(0, str(p))
+
+KIP = 4448.2216  # N
+# the paper's static forces per wheel line, kips: (suspension, tire) per axle
+PAPER_STATICS = {
+    "H20_44": [(3.704, 5.260), (13.440, 15.040)],
+    "HS20_44": [(2.915, 3.995), (14.193, 15.994), (14.573, 16.012)],
+}
+
+
+@pytest.fixture(scope="session")
+def fmus() -> dict[str, Path]:
+    import build_fmu
+    build_fmu.main([])
+    out = {m: ROOT / "build" / "fmus" / f"{m}.fmu" for m in build_fmu.discover()}
+    for p in out.values():
+        assert p.exists(), p
+    return out
