@@ -301,6 +301,11 @@ static fmi2Status before_get(Slave *s, size_t nvr, const void *vr, const void *v
         fmi2Status st = initialize(s);
         if (st > fmi2Warning) return fail(s);
     }
+    /* outputs that feed through from inputs follow an input set since the last step */
+    if (s->d.state == ST_STEP_COMPLETE && s->d.outputs_stale) {
+        s->d.outputs_stale = 0;
+        if (model_update_outputs(s) > fmi2Warning) return fail(s);
+    }
     return fmi2OK;
 }
 
@@ -321,6 +326,7 @@ static const VarInfo *lookup_for_set(Slave *s, fmi2ValueReference vr, VarType t,
         return NULL;
     }
     if (v && s->d.state == ST_INITIALIZATION) s->d.initialized = 0;
+    if (v && s->d.state == ST_STEP_COMPLETE && v->causality == C_INPUT) s->d.outputs_stale = 1;
     return v;
 }
 
@@ -668,6 +674,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     }
     fmi2Status st = model_do_step(s, s->d.time, h);
     if (st > fmi2Warning) return fail(s);
+    s->d.outputs_stale = 0;
     s->d.time += h;
     memset(s->d.dr, 0, sizeof s->d.dr); /* input derivatives apply to one step only */
     return st;

@@ -51,6 +51,7 @@ typedef struct {
     int i[N_INTEGER_ALLOC];
     int b[N_BOOLEAN_ALLOC];
     int initialized;              /* model_initialize has run on the current values */
+    int outputs_stale;            /* an input changed since the outputs were computed */
     ModelState m;
 } SlaveData;
 
@@ -79,6 +80,10 @@ fmi2Status model_initialize(Slave *s);
 /* Advance from time t by h (> 0) and write the outputs. Inputs are s->d.r[...], their first
  * derivatives s->d.dr[...] (valid over this step only). */
 fmi2Status model_do_step(Slave *s, double t, double h);
+
+/* Recompute the outputs from the current state and inputs (an input was set after a step;
+ * outputs with direct feedthrough must follow it). */
+fmi2Status model_update_outputs(Slave *s);
 
 /* Release what model_initialize allocated in s->res (may be called more than once). */
 void model_free_resources(Slave *s);

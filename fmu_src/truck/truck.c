@@ -110,4 +110,11 @@ fmi2Status model_do_step(Slave *s, double t, double h) {
     return fmi2OK;
 }
 
+fmi2Status model_update_outputs(Slave *s) {
+    double z[VEH_MAX_WHEELS], dz[VEH_MAX_WHEELS];
+    read_road(s, z, dz);
+    write_outputs(s, z, dz);
+    return fmi2OK;
+}
+
 void model_free_resources(Slave *s) { (void)s; }
