@@ -1,0 +1,650 @@
+/*
+ * road_core.c - road profile generation and evaluation, pure C99.
+ *
+ * Follows docs/road-algorithm.md, the one description of the algorithm; the Python
+ * package roadgen implements the same, operation for operation, and
+ * tests/test_road_core_c.py checks that both agree to 1e-12 m. Section numbers below
+ * refer to that file.
+ */
+#include "road_core.h"
+
+#include <locale.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define TWO_PI 6.283185307179586
+#define PHI0 0.15915494309189535
+#define ISO_N0 0.1
+#define GOLDEN UINT64_C(0x9E3779B97F4A7C15)
+#define STREAM_LEFT 1u
+#define STREAM_RIGHT 2u
+#define STREAM_COMMON 3u
+#define LINE_MAX_CHARS 4096
+
+/* ---- errors and memory ------------------------------------------------------------ */
+
+static int fail(char *err, size_t errlen, int code, const char *fmt, ...)
+{
+    if (err != NULL && errlen > 0) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(err, errlen, fmt, ap);
+        va_end(ap);
+    }
+    return code;
+}
+
+typedef struct Mem {
+    road_alloc_fn alloc;
+    road_free_fn release;
+} Mem;
+
+static Mem mem_of(road_alloc_fn alloc, road_free_fn release)
+{
+    Mem m;
+    m.alloc = alloc != NULL ? alloc : calloc;
+    m.release = release != NULL ? release : free;
+    return m;
+}
+
+static double *alloc_doubles(Mem m, size_t n)
+{
+    return n == 0 ? NULL : (double *)m.alloc(n, sizeof(double));
+}
+
+/* ---- random numbers (section 3) ---------------------------------------------------- */
+
+static uint64_t mix64(uint64_t z)
+{
+    z = (z ^ (z >> 30)) * UINT64_C(0xBF58476D1CE4E5B9);
+    z = (z ^ (z >> 27)) * UINT64_C(0x94D049BB133111EB);
+    return z ^ (z >> 31);
+}
+
+static uint64_t stream_key(uint64_t seed, uint64_t stream)
+{
+    return mix64(mix64(seed) + stream * GOLDEN);
+}
+
+static double key_uniform(uint64_t key, uint64_t index)
+{
+    uint64_t r = mix64(key + (index + 1u) * GOLDEN);
+    return ((double)(r >> 11) + 0.5) * (1.0 / 9007199254740992.0); /* 2^-53 */
+}
+
+static double key_normal(uint64_t key, uint64_t index)
+{
+    double u1 = key_uniform(key, 2u * index);
+    double u2 = key_uniform(key, 2u * index + 1u);
+    return sqrt(-2.0 * log(u1)) * cos(TWO_PI * u2);
+}
+
+uint64_t road_rng_u64(uint64_t seed, uint64_t stream, uint64_t index)
+{
+    return mix64(stream_key(seed, stream) + (index + 1u) * GOLDEN);
+}
+
+double road_rng_uniform(uint64_t seed, uint64_t stream, uint64_t index)
+{
+    return key_uniform(stream_key(seed, stream), index);
+}
+
+double road_rng_normal(uint64_t seed, uint64_t stream, uint64_t index)
+{
+    return key_normal(stream_key(seed, stream), index);
+}
+
+/* ---- presets (section 2) ----------------------------------------------------------- */
+
+typedef struct Preset {
+    const char *name;
+    double g_ref; /* PSD value at n_ref, m^3/cycle */
+    double n_ref; /* cycle/m */
+} Preset;
+
+static const Preset PRESETS[] = {
+    {"very_good", 5e-6, PHI0}, {"good", 20e-6, PHI0},
+    {"average", 80e-6, PHI0},  {"poor", 256e-6, PHI0},
+    {"A", 16e-6, ISO_N0},      {"B", 64e-6, ISO_N0},
+    {"C", 256e-6, ISO_N0},     {"D", 1024e-6, ISO_N0},
+    {"E", 4096e-6, ISO_N0},    {"F", 16384e-6, ISO_N0},
+    {"G", 65536e-6, ISO_N0},   {"H", 262144e-6, ISO_N0},
+};
+#define N_PRESETS (sizeof PRESETS / sizeof PRESETS[0])
+
+int road_preset_roughness(const char *preset, double waviness, double *roughness)
+{
+    size_t i;
+    if (preset == NULL || roughness == NULL) return ROAD_EPARAM;
+    for (i = 0; i < N_PRESETS; ++i) {
+        if (strcmp(preset, PRESETS[i].name) == 0) {
+            *roughness = PRESETS[i].g_ref * pow(PRESETS[i].n_ref / PHI0, waviness);
+            return ROAD_OK;
+        }
+    }
+    return ROAD_EPARAM;
+}
+
+/* ---- generation (sections 4-7) ----------------------------------------------------- */
+
+/* One stream's random-phase harmonic superposition, added into z[0..m-1] (zeroed). */
+static void harmonic_part(double a_coef, double w, uint64_t seed, uint64_t stream,
+                          size_t m, double dx, double *z)
+{
+    uint64_t key = stream_key(seed, stream);
+    size_t k_max = (m - 1) / 2, i;
+    double dn = 1.0 / ((double)m * dx);
+    int64_t k, mm = (int64_t)m;
+    for (i = 0; i < m; ++i) z[i] = 0.0;
+    for (k = 1; k <= (int64_t)k_max; ++k) {
+        double kd = (double)k;
+        double lr = log((kd + 0.5) / (kd - 0.5));
+        double s = (1.0 - w) * lr;
+        double g = (w == 1.0) ? 1.0 : expm1(s) / s;
+        double cell = a_coef * pow(PHI0, w) * pow((kd - 0.5) * dn, 1.0 - w) * lr * g;
+        double amp = sqrt(2.0 * cell);
+        double theta = TWO_PI * key_uniform(key, (uint64_t)k);
+        int64_t ii;
+        for (ii = 0; ii < mm; ++ii) {
+            double frac = (double)((k * ii) % mm) / (double)mm;
+            z[ii] = z[ii] + amp * cos(TWO_PI * frac + theta);
+        }
+    }
+}
+
+/* One stream through the first-order recursive filter (w = 2). */
+static void filter_part(double a_coef, uint64_t seed, uint64_t stream, size_t m, double dx,
+                        double *z)
+{
+    uint64_t key = stream_key(seed, stream);
+    double a = exp(-(TWO_PI * ROAD_FILTER_CORNER) * dx);
+    double sigma = sqrt(a_coef * PHI0 * PHI0 * (TWO_PI / 4.0) / ROAD_FILTER_CORNER);
+    double b = sigma * sqrt(1.0 - a * a);
+    size_t i;
+    z[0] = sigma * key_normal(key, 0);
+    for (i = 1; i < m; ++i) z[i] = a * z[i - 1] + b * key_normal(key, (uint64_t)i);
+}
+
+static void make_part(int harmonic, double a_coef, double w, uint64_t seed, uint64_t stream,
+                      size_t m, double dx, double *z)
+{
+    if (harmonic)
+        harmonic_part(a_coef, w, seed, stream, m, dx, z);
+    else
+        filter_part(a_coef, seed, stream, m, dx, z);
+}
+
+/* Both tracks with the coherence mixing of section 7. */
+static int psd_tracks(int harmonic, double a_coef, double w, uint64_t seed, double coh,
+                      size_t m, double dx, double *left, double *right, Mem mem)
+{
+    double *common, c, wc, wo;
+    size_t i;
+    if (coh == 0.0) {
+        make_part(harmonic, a_coef, w, seed, STREAM_LEFT, m, dx, left);
+        make_part(harmonic, a_coef, w, seed, STREAM_RIGHT, m, dx, right);
+        return ROAD_OK;
+    }
+    if (coh == 1.0) {
+        make_part(harmonic, a_coef, w, seed, STREAM_COMMON, m, dx, left);
+        for (i = 0; i < m; ++i) right[i] = left[i];
+        return ROAD_OK;
+    }
+    common = alloc_doubles(mem, m);
+    if (common == NULL) return ROAD_ENOMEM;
+    c = sqrt(coh);
+    wc = sqrt(c);
+    wo = sqrt(1.0 - c);
+    make_part(harmonic, a_coef, w, seed, STREAM_COMMON, m, dx, common);
+    make_part(harmonic, a_coef, w, seed, STREAM_LEFT, m, dx, left);
+    make_part(harmonic, a_coef, w, seed, STREAM_RIGHT, m, dx, right);
+    for (i = 0; i < m; ++i) {
+        left[i] = wc * common[i] + wo * left[i];
+        right[i] = wc * common[i] + wo * right[i];
+    }
+    mem.release(common);
+    return ROAD_OK;
+}
+
+/* ---- road_build --------------------------------------------------------------------- */
+
+static int is_given(const char *s) { return s != NULL && s[0] != '\0'; }
+
+static const char *shown(const char *s) { return s != NULL ? s : "(null)"; }
+
+/* Allocate x, z[0], z[1] of n samples in one block. */
+static int alloc_samples(RoadProfile *out, size_t n, Mem mem, char *err, size_t errlen)
+{
+    double *block = alloc_doubles(mem, 3 * n);
+    if (block == NULL)
+        return fail(err, errlen, ROAD_ENOMEM, "out of memory for %lu samples",
+                    (unsigned long)n);
+    out->n = n;
+    out->x = block;
+    out->z[0] = block + n;
+    out->z[1] = block + 2 * n;
+    return ROAD_OK;
+}
+
+/* ROAD_OK if v is finite (and > 0 if `positive`), else an error naming the parameter. */
+static int check_real(const char *name, double v, int positive, char *err, size_t errlen)
+{
+    if (isfinite(v) && (!positive || v > 0.0)) return ROAD_OK;
+    return fail(err, errlen, ROAD_EPARAM, "%s must be finite%s, got %g", name,
+                positive ? " and > 0" : "", v);
+}
+
+static int build_bump(const RoadParams *p, RoadProfile *out, char *err, size_t errlen)
+{
+    int rc;
+    if ((rc = check_real("bump_height", p->bump_height, 0, err, errlen)) != ROAD_OK ||
+        (rc = check_real("bump_length", p->bump_length, 1, err, errlen)) != ROAD_OK ||
+        (rc = check_real("bump_position", p->bump_position, 0, err, errlen)) != ROAD_OK)
+        return rc;
+    out->kind = ROAD_STEP_BUMP;
+    out->bump_height = p->bump_height;
+    out->bump_start = p->bump_position;
+    out->bump_end = p->bump_position + p->bump_length;
+    return ROAD_OK;
+}
+
+static int build_table(const RoadParams *p, RoadProfile *out, Mem mem, char *err,
+                       size_t errlen)
+{
+    size_t i, n = p->table_n;
+    int rc;
+    if (p->table_x == NULL || p->table_z_left == NULL || p->table_z_right == NULL)
+        return fail(err, errlen, ROAD_EPARAM, "table: x, zLeft and zRight arrays required");
+    if (n < 2)
+        return fail(err, errlen, ROAD_EPARAM, "table: need at least 2 rows, got %lu",
+                    (unsigned long)n);
+    if (n > ROAD_MAX_SAMPLES)
+        return fail(err, errlen, ROAD_EPARAM, "table: more than %lu rows",
+                    (unsigned long)ROAD_MAX_SAMPLES);
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(p->table_x[i]) || !isfinite(p->table_z_left[i]) ||
+            !isfinite(p->table_z_right[i]))
+            return fail(err, errlen, ROAD_EPARAM, "table: non-finite value at row %lu",
+                        (unsigned long)i);
+        if (i > 0 && !(p->table_x[i] > p->table_x[i - 1]))
+            return fail(err, errlen, ROAD_EPARAM,
+                        "table x must increase strictly: row %lu has x=%.17g after %.17g",
+                        (unsigned long)i, p->table_x[i], p->table_x[i - 1]);
+    }
+    rc = alloc_samples(out, n, mem, err, errlen);
+    if (rc != ROAD_OK) return rc;
+    memcpy(out->x, p->table_x, n * sizeof(double));
+    memcpy(out->z[0], p->table_z_left, n * sizeof(double));
+    memcpy(out->z[1], p->table_z_right, n * sizeof(double));
+    out->kind = ROAD_TABLE;
+    return ROAD_OK;
+}
+
+static int build_psd(const RoadParams *p, RoadProfile *out, Mem mem, char *err,
+                     size_t errlen)
+{
+    double a_coef, w = p->waviness, m_real;
+    int harmonic, rc;
+    size_t m, i;
+    if ((rc = check_real("waviness", w, 1, err, errlen)) != ROAD_OK) return rc;
+    if (is_given(p->preset) == (p->roughness != 0.0))
+        return fail(err, errlen, ROAD_EPARAM,
+                    "preset, roughness: give exactly one of them for kind 'psd'");
+    if (is_given(p->preset)) {
+        if (road_preset_roughness(p->preset, w, &a_coef) != ROAD_OK)
+            return fail(err, errlen, ROAD_EPARAM,
+                        "preset: unknown value '%s' (expected very_good, good, average, "
+                        "poor, A, B, C, D, E, F, G, H)", p->preset);
+    } else {
+        a_coef = p->roughness;
+        if ((rc = check_real("roughness", a_coef, 1, err, errlen)) != ROAD_OK) return rc;
+    }
+    if (p->method != NULL && strcmp(p->method, "harmonic") == 0)
+        harmonic = 1;
+    else if (p->method != NULL && strcmp(p->method, "filter") == 0)
+        harmonic = 0;
+    else
+        return fail(err, errlen, ROAD_EPARAM,
+                    "method: unknown value '%s' (expected harmonic, filter)",
+                    shown(p->method));
+    if (!harmonic && w != 2.0)
+        return fail(err, errlen, ROAD_EPARAM,
+                    "waviness: method 'filter' realises waviness 2 only, got %g; use "
+                    "method 'harmonic'", w);
+    if ((rc = check_real("length", p->length, 1, err, errlen)) != ROAD_OK ||
+        (rc = check_real("spacing", p->spacing, 1, err, errlen)) != ROAD_OK)
+        return rc;
+    if (!(p->coherence >= 0.0 && p->coherence <= 1.0))
+        return fail(err, errlen, ROAD_EPARAM, "coherence must be within [0, 1], got %g",
+                    p->coherence);
+    m_real = ceil(p->length / p->spacing - 1e-9);
+    if (!(m_real >= 4.0 && m_real <= (double)ROAD_MAX_SAMPLES))
+        return fail(err, errlen, ROAD_EPARAM,
+                    "length/spacing gives %.0f samples; need 4 to %lu (length=%g, "
+                    "spacing=%g)", m_real, (unsigned long)ROAD_MAX_SAMPLES, p->length,
+                    p->spacing);
+    m = (size_t)m_real;
+    rc = alloc_samples(out, m, mem, err, errlen);
+    if (rc != ROAD_OK) return rc;
+    for (i = 0; i < m; ++i) out->x[i] = (double)i * p->spacing;
+    rc = psd_tracks(harmonic, a_coef, w, (uint64_t)p->seed, p->coherence, m, p->spacing,
+                    out->z[0], out->z[1], mem);
+    if (rc != ROAD_OK)
+        return fail(err, errlen, rc, "out of memory for %lu samples", (unsigned long)m);
+    out->kind = ROAD_PSD;
+    out->roughness = a_coef;
+    return ROAD_OK;
+}
+
+void road_params_init(RoadParams *p)
+{
+    if (p == NULL) return;
+    memset(p, 0, sizeof *p);
+    p->kind = NULL;
+    p->preset = NULL;
+    p->method = "harmonic";
+    p->waviness = 2.0;
+    p->length = 256.0;
+    p->spacing = 0.125;
+    p->table_x = p->table_z_left = p->table_z_right = NULL;
+}
+
+int road_build(const RoadParams *p, RoadProfile *out, road_alloc_fn alloc,
+               road_free_fn free_fn, char *err, size_t errlen)
+{
+    Mem mem = mem_of(alloc, free_fn);
+    int rc;
+    if (err != NULL && errlen > 0) err[0] = '\0';
+    if (out == NULL) return fail(err, errlen, ROAD_EPARAM, "road_build: no output profile");
+    memset(out, 0, sizeof *out);
+    out->free_fn = mem.release;
+    if (p == NULL) return fail(err, errlen, ROAD_EPARAM, "road_build: no parameters");
+    if (p->kind != NULL && strcmp(p->kind, "flat") == 0) {
+        out->kind = ROAD_FLAT;
+        return ROAD_OK;
+    }
+    if (p->kind != NULL && strcmp(p->kind, "stepBump") == 0)
+        return build_bump(p, out, err, errlen);
+    if (p->kind != NULL && strcmp(p->kind, "psd") == 0)
+        rc = build_psd(p, out, mem, err, errlen);
+    else if (p->kind != NULL && strcmp(p->kind, "table") == 0)
+        rc = build_table(p, out, mem, err, errlen);
+    else
+        return fail(err, errlen, ROAD_EPARAM,
+                    "kind: unknown value '%s' (expected flat, stepBump, psd, table)",
+                    shown(p->kind));
+    if (rc != ROAD_OK) road_free(out);
+    return rc;
+}
+
+void road_free(RoadProfile *prof)
+{
+    if (prof == NULL) return;
+    if (prof->x != NULL && prof->free_fn != NULL) prof->free_fn(prof->x);
+    prof->x = prof->z[0] = prof->z[1] = NULL;
+    prof->n = 0;
+}
+
+/* ---- evaluation (section 8) --------------------------------------------------------- */
+
+double road_eval(const RoadProfile *prof, int track, double x, double *slope)
+{
+    const double *xs, *zs;
+    size_t lo, hi, n;
+    double dxs, dz, t;
+    if (slope != NULL) *slope = NAN;
+    if (prof == NULL || (track != ROAD_LEFT && track != ROAD_RIGHT) || isnan(x)) return NAN;
+    if (prof->kind == ROAD_FLAT || prof->kind == ROAD_STEP_BUMP) {
+        if (slope != NULL) *slope = 0.0;
+        if (prof->kind == ROAD_FLAT) return 0.0;
+        return (x >= prof->bump_start && x < prof->bump_end) ? prof->bump_height : 0.0;
+    }
+    n = prof->n;
+    xs = prof->x;
+    zs = prof->z[track];
+    if (n < 2 || xs == NULL || zs == NULL) return NAN;
+    if (x < xs[0] || x > xs[n - 1]) {
+        if (slope != NULL) *slope = 0.0;
+        return x < xs[0] ? zs[0] : zs[n - 1];
+    }
+    lo = 0; /* largest j with xs[j] <= x, limited to n - 2 */
+    hi = n - 1;
+    while (hi - lo > 1) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (xs[mid] <= x)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    dxs = xs[lo + 1] - xs[lo];
+    dz = zs[lo + 1] - zs[lo];
+    t = (x - xs[lo]) / dxs;
+    if (slope != NULL) *slope = dz / dxs;
+    return zs[lo] + t * dz;
+}
+
+/* ---- CSV table (section 9) ---------------------------------------------------------- */
+
+static int is_blank(char c) { return c == ' ' || c == '\t'; }
+
+static int is_digit(char c) { return c >= '0' && c <= '9'; }
+
+/* Trim spaces and tabs: [*b, *e) */
+static void trim(const char **b, const char **e)
+{
+    while (*b < *e && is_blank(**b)) ++*b;
+    while (*e > *b && is_blank((*e)[-1])) --*e;
+}
+
+/* Does [b, e) match [+-]?(digits[.digits*]|.digits)([eE][+-]?digits)? exactly? */
+static int is_decimal(const char *b, const char *e)
+{
+    int lead = 0, frac = 0;
+    if (b < e && (*b == '+' || *b == '-')) ++b;
+    while (b < e && is_digit(*b)) ++b, ++lead;
+    if (b < e && *b == '.') {
+        ++b;
+        while (b < e && is_digit(*b)) ++b, ++frac;
+    }
+    if (lead == 0 && frac == 0) return 0;
+    if (b < e && (*b == 'e' || *b == 'E')) {
+        int exp_digits = 0;
+        ++b;
+        if (b < e && (*b == '+' || *b == '-')) ++b;
+        while (b < e && is_digit(*b)) ++b, ++exp_digits;
+        if (exp_digits == 0) return 0;
+    }
+    return b == e;
+}
+
+/* Convert a checked decimal [b, e) independently of the locale's decimal point. */
+static int to_double(const char *b, const char *e, double *v)
+{
+    char buf[LINE_MAX_CHARS + 16];
+    const char *point = localeconv()->decimal_point;
+    size_t plen = (point != NULL && point[0] != '\0') ? strlen(point) : 1, k = 0;
+    char *end;
+    if (point == NULL || point[0] == '\0') point = ".";
+    for (; b < e; ++b) {
+        if (k + plen + 1 >= sizeof buf) return 0;
+        if (*b == '.') {
+            memcpy(buf + k, point, plen);
+            k += plen;
+        } else {
+            buf[k++] = *b;
+        }
+    }
+    buf[k] = '\0';
+    *v = strtod(buf, &end);
+    return *end == '\0' && isfinite(*v);
+}
+
+typedef struct Rows {
+    size_t n, cap;
+    double *data; /* 3 * cap: x, zLeft, zRight interleaved */
+} Rows;
+
+static int rows_push(Rows *r, const double v[3], Mem mem)
+{
+    if (r->n == r->cap) {
+        size_t cap = r->cap ? 2 * r->cap : 256;
+        if (r->cap >= ROAD_MAX_SAMPLES) return ROAD_EPARAM;
+        double *grown = alloc_doubles(mem, 3 * cap);
+        if (grown == NULL) return ROAD_ENOMEM;
+        if (r->data != NULL) {
+            memcpy(grown, r->data, 3 * r->n * sizeof(double));
+            mem.release(r->data);
+        }
+        r->data = grown;
+        r->cap = cap;
+    }
+    memcpy(r->data + 3 * r->n, v, 3 * sizeof(double));
+    r->n++;
+    return ROAD_OK;
+}
+
+/* Split [b, e) at commas into at most 3 trimmed fields; returns the field count (4 = more). */
+static int split3(const char *b, const char *e, const char *fb[3], const char *fe[3])
+{
+    int count = 0;
+    for (;;) {
+        const char *c = b;
+        while (c < e && *c != ',') ++c;
+        if (count == 3) return 4;
+        fb[count] = b;
+        fe[count] = c;
+        trim(&fb[count], &fe[count]);
+        ++count;
+        if (c == e) return count;
+        b = c + 1;
+    }
+}
+
+/* Parse one non-skipped line; *header_seen tells whether the header came already. */
+static int parse_line(const char *b, const char *e, const char *path, unsigned long line,
+                      int *header_seen, Rows *rows, Mem mem, char *err, size_t errlen)
+{
+    static const char *const names[3] = {"x", "zLeft", "zRight"};
+    const char *fb[3], *fe[3];
+    double v[3];
+    int nf = split3(b, e, fb, fe), i;
+    if (!*header_seen) {
+        int ok = nf == 3;
+        for (i = 0; ok && i < 3; ++i)
+            ok = (size_t)(fe[i] - fb[i]) == strlen(names[i]) &&
+                 memcmp(fb[i], names[i], strlen(names[i])) == 0;
+        if (!ok)
+            return fail(err, errlen, ROAD_EFORMAT,
+                        "%s, line %lu: expected the header 'x,zLeft,zRight'", path, line);
+        *header_seen = 1;
+        return ROAD_OK;
+    }
+    if (nf != 3)
+        return fail(err, errlen, ROAD_EFORMAT,
+                    "%s, line %lu: expected 3 comma-separated numbers, got %s fields", path,
+                    line, nf == 4 ? "more than 3" : (nf == 2 ? "2" : "1"));
+    for (i = 0; i < 3; ++i) {
+        if (!is_decimal(fb[i], fe[i]))
+            return fail(err, errlen, ROAD_EFORMAT, "%s, line %lu: not a decimal number: '%.*s'",
+                        path, line, (int)(fe[i] - fb[i]), fb[i]);
+        if (!to_double(fb[i], fe[i], &v[i]))
+            return fail(err, errlen, ROAD_EFORMAT, "%s, line %lu: number out of range: '%.*s'",
+                        path, line, (int)(fe[i] - fb[i]), fb[i]);
+    }
+    if (rows->n > 0 && !(v[0] > rows->data[3 * (rows->n - 1)]))
+        return fail(err, errlen, ROAD_EFORMAT,
+                    "%s, line %lu: x must increase strictly (%.17g after %.17g)", path, line,
+                    v[0], rows->data[3 * (rows->n - 1)]);
+    i = rows_push(rows, v, mem);
+    if (i == ROAD_EPARAM)
+        return fail(err, errlen, ROAD_EFORMAT, "%s, line %lu: more than %lu rows", path, line,
+                    (unsigned long)ROAD_MAX_SAMPLES);
+    if (i != ROAD_OK)
+        return fail(err, errlen, ROAD_ENOMEM, "%s, line %lu: out of memory", path, line);
+    return ROAD_OK;
+}
+
+/* Read and parse every line of an open file into rows. */
+static int parse_lines(FILE *f, const char *path, Rows *rows, Mem mem, char *err,
+                       size_t errlen)
+{
+    char buf[LINE_MAX_CHARS];
+    unsigned long line = 0;
+    int header_seen = 0, rc;
+    while (fgets(buf, sizeof buf, f) != NULL) {
+        size_t len = strlen(buf);
+        const char *b = buf, *e;
+        ++line;
+        if (len > 0 && buf[len - 1] == '\n')
+            --len;
+        else if (!feof(f))
+            return fail(err, errlen, ROAD_EFORMAT, "%s, line %lu: longer than %d characters",
+                        path, line, LINE_MAX_CHARS - 2);
+        if (len > 0 && buf[len - 1] == '\r') --len;
+        e = buf + len;
+        if (line == 1 && len >= 3 && memcmp(buf, "\xEF\xBB\xBF", 3) == 0) b += 3;
+        {
+            const char *tb = b, *te = e;
+            trim(&tb, &te);
+            if (tb == te || *tb == '#') continue;
+        }
+        rc = parse_line(b, e, path, line, &header_seen, rows, mem, err, errlen);
+        if (rc != ROAD_OK) return rc;
+    }
+    if (ferror(f)) return fail(err, errlen, ROAD_EFILE, "%s: read error", path);
+    if (!header_seen)
+        return fail(err, errlen, ROAD_EFORMAT, "%s: no header line 'x,zLeft,zRight'", path);
+    if (rows->n < 2)
+        return fail(err, errlen, ROAD_EFORMAT, "%s: need at least 2 data rows, got %lu", path,
+                    (unsigned long)rows->n);
+    return ROAD_OK;
+}
+
+int road_parse_table(const char *path, RoadTable *out, road_alloc_fn alloc,
+                     road_free_fn free_fn, char *err, size_t errlen)
+{
+    Mem mem = mem_of(alloc, free_fn);
+    Rows rows = {0, 0, NULL};
+    FILE *f;
+    double *block;
+    size_t i;
+    int rc;
+    if (err != NULL && errlen > 0) err[0] = '\0';
+    if (out == NULL) return fail(err, errlen, ROAD_EPARAM, "road_parse_table: no output table");
+    memset(out, 0, sizeof *out);
+    out->free_fn = mem.release;
+    if (path == NULL) return fail(err, errlen, ROAD_EFILE, "table file: no path given");
+    f = fopen(path, "rb");
+    if (f == NULL) return fail(err, errlen, ROAD_EFILE, "table file not found: '%s'", path);
+    rc = parse_lines(f, path, &rows, mem, err, errlen);
+    fclose(f);
+    if (rc == ROAD_OK) {
+        block = alloc_doubles(mem, 3 * rows.n);
+        if (block == NULL) {
+            rc = fail(err, errlen, ROAD_ENOMEM, "%s: out of memory", path);
+        } else {
+            out->n = rows.n;
+            out->x = block;
+            out->z_left = block + rows.n;
+            out->z_right = block + 2 * rows.n;
+            for (i = 0; i < rows.n; ++i) {
+                out->x[i] = rows.data[3 * i];
+                out->z_left[i] = rows.data[3 * i + 1];
+                out->z_right[i] = rows.data[3 * i + 2];
+            }
+        }
+    }
+    if (rows.data != NULL) mem.release(rows.data);
+    return rc;
+}
+
+void road_table_free(RoadTable *table)
+{
+    if (table == NULL) return;
+    if (table->x != NULL && table->free_fn != NULL) table->free_fn(table->x);
+    table->x = table->z_left = table->z_right = NULL;
+    table->n = 0;
+}

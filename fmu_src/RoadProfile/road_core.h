@@ -1,0 +1,137 @@
+/*
+ * road_core.h - road profile generation and evaluation, pure C99.
+ *
+ * Follows docs/road-algorithm.md, the one description of the algorithm; the Python
+ * package roadgen implements the same and gives the same numbers (to 1e-12 m).
+ *
+ * No FMI dependency, no global or static mutable state, memory only through the
+ * allocator passed in, errors reported into a caller-supplied buffer. Units SI.
+ *
+ * Typical use:
+ *     RoadParams p; RoadProfile prof; char err[ROAD_ERRLEN];
+ *     road_params_init(&p);
+ *     p.kind = "psd"; p.preset = "good"; p.seed = 3;
+ *     if (road_build(&p, &prof, alloc, release, err, sizeof err) != 0) { report(err); }
+ *     z = road_eval(&prof, ROAD_LEFT, x, &slope);
+ *     road_free(&prof);
+ */
+#ifndef ROAD_CORE_H
+#define ROAD_CORE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define ROAD_ERRLEN 256            /* a sufficient size for error buffers */
+#define ROAD_MAX_SAMPLES 16777216  /* 2^24 */
+#define ROAD_FILTER_CORNER 0.01    /* cycle/m, corner of the first-order filter */
+
+/* Return codes. */
+#define ROAD_OK 0
+#define ROAD_EPARAM 1   /* a bad parameter; the message names it */
+#define ROAD_ENOMEM 2   /* the allocator returned NULL */
+#define ROAD_EFILE 3    /* a table file cannot be opened or read */
+#define ROAD_EFORMAT 4  /* a malformed table file; the message gives the line */
+
+/* Tracks. */
+#define ROAD_LEFT 0
+#define ROAD_RIGHT 1
+
+/* Kinds, as stored in RoadProfile.kind. */
+#define ROAD_FLAT 0
+#define ROAD_STEP_BUMP 1
+#define ROAD_PSD 2
+#define ROAD_TABLE 3
+
+/* Allocator: calloc-like and free-like, the signatures of FMI 2.0's
+ * fmi2CallbackAllocateMemory and fmi2CallbackFreeMemory. NULL for both means the C
+ * library's calloc and free. */
+typedef void *(*road_alloc_fn)(size_t nobj, size_t size);
+typedef void (*road_free_fn)(void *obj);
+
+/* Parameters of a profile (docs/road-algorithm.md, section 1). Fields that do not apply to
+ * the kind are ignored. Strings are read during road_build only. */
+typedef struct RoadParams {
+    const char *kind;      /* "flat", "stepBump", "psd" or "table" */
+    /* psd */
+    const char *preset;    /* "very_good", "good", "average", "poor", "A".."H"; NULL or ""
+                              = none, then roughness is used */
+    double roughness;      /* A in m^3/cycle (paper convention, S(phi0) = A); 0 = not given */
+    double waviness;       /* w, > 0; 2 for method "filter" */
+    const char *method;    /* "harmonic" or "filter" */
+    int64_t seed;          /* any value */
+    double length;         /* m, > 0 */
+    double spacing;        /* m, > 0 */
+    double coherence;      /* magnitude-squared coherence between tracks, 0..1 */
+    /* stepBump: z = bump_height for bump_position <= x < bump_position + bump_length */
+    double bump_height;    /* m, finite */
+    double bump_length;    /* m, > 0 */
+    double bump_position;  /* m, finite */
+    /* table: copied by road_build, so they may be freed afterwards */
+    const double *table_x;        /* m, strictly increasing */
+    const double *table_z_left;   /* m */
+    const double *table_z_right;  /* m */
+    size_t table_n;               /* rows, >= 2 */
+} RoadParams;
+
+/* A built profile. Read-only for the caller; release with road_free. */
+typedef struct RoadProfile {
+    int kind;              /* ROAD_FLAT, ROAD_STEP_BUMP, ROAD_PSD, ROAD_TABLE */
+    size_t n;              /* samples (psd, table); 0 otherwise */
+    double *x;             /* sample positions [n], m */
+    double *z[2];          /* elevations [n] of the left and right tracks, m */
+    double roughness;      /* A used (psd), m^3/cycle */
+    double bump_height, bump_start, bump_end;  /* stepBump, m */
+    road_free_fn free_fn;  /* how road_free releases the samples */
+} RoadProfile;
+
+/* Rows read from a CSV table file (header x,zLeft,zRight). Release with road_table_free. */
+typedef struct RoadTable {
+    size_t n;
+    double *x, *z_left, *z_right;
+    road_free_fn free_fn;
+} RoadTable;
+
+/* Fill p with the defaults: kind NULL (must be set), preset NULL, roughness 0,
+ * waviness 2, method "harmonic", seed 0, length 256, spacing 0.125, coherence 0,
+ * bump fields 0, no table. */
+void road_params_init(RoadParams *p);
+
+/* Build a profile. Returns ROAD_OK, or an error code with a message naming the bad
+ * parameter in err (err may be NULL; errlen is its size). *out is always left in a state
+ * that road_free accepts. */
+int road_build(const RoadParams *p, RoadProfile *out, road_alloc_fn alloc,
+               road_free_fn free_fn, char *err, size_t errlen);
+
+/* Elevation (m) of a track (ROAD_LEFT, ROAD_RIGHT) at x (m); *slope (if not NULL) gets
+ * dz/dx of the linear interpolant. End values are held outside the samples (slope 0).
+ * NaN x, a bad track or a NULL profile give NaN. */
+double road_eval(const RoadProfile *prof, int track, double x, double *slope);
+
+/* Release a profile's memory (safe on a zeroed or failed profile, and twice). */
+void road_free(RoadProfile *prof);
+
+/* Read a CSV profile file. Returns ROAD_OK, ROAD_EFILE (missing file, with its name),
+ * ROAD_EFORMAT (malformed, with the line number) or ROAD_ENOMEM. */
+int road_parse_table(const char *path, RoadTable *out, road_alloc_fn alloc,
+                     road_free_fn free_fn, char *err, size_t errlen);
+
+/* Release a table's memory (safe on a zeroed or failed table, and twice). */
+void road_table_free(RoadTable *table);
+
+/* Roughness coefficient A of a preset for waviness w; returns ROAD_OK or ROAD_EPARAM. */
+int road_preset_roughness(const char *preset, double waviness, double *roughness);
+
+/* The random numbers of docs/road-algorithm.md, section 3 (for tests and tools). */
+uint64_t road_rng_u64(uint64_t seed, uint64_t stream, uint64_t index);
+double road_rng_uniform(uint64_t seed, uint64_t stream, uint64_t index);
+double road_rng_normal(uint64_t seed, uint64_t stream, uint64_t index);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* ROAD_CORE_H */
