@@ -1,0 +1,83 @@
+/* Road FMU: builds the profile at initialization (road_core.c), evaluates it under every
+ * wheel. Odd wheels run on the left track, even wheels on the right. */
+#include <math.h>
+#include <string.h>
+
+#include "slave.h"
+
+static void evaluate(Slave *s, double h) {
+    for (int i = 1; i <= N_WHEELS; i++) {
+        double x = s->d.r[R_wheel_x(i)] + s->d.dr[R_wheel_x(i)] * h, slope = 0;
+        double z = road_eval(&s->res.profile, (i % 2) ? ROAD_LEFT : ROAD_RIGHT, x, &slope);
+        s->d.r[R_wheel_z(i)] = z;
+        s->d.r[R_wheel_dzdx(i)] = slope;
+    }
+}
+
+fmi2Status model_initialize(Slave *s) {
+    char err[ROAD_ERRLEN] = "";
+    RoadParams p;
+    RoadTable table;
+    memset(&table, 0, sizeof table);
+    road_params_init(&p);
+    p.kind = s->s[S_kind];
+    p.preset = s->s[S_roadClass];
+    p.roughness = s->d.r[R_roughness];
+    p.waviness = s->d.r[R_waviness];
+    p.method = s->s[S_method];
+    p.seed = s->d.i[I_seed];
+    p.length = s->d.r[R_length];
+    p.spacing = s->d.r[R_spacing];
+    p.coherence = s->d.r[R_coherence];
+    p.bump_height = s->d.r[R_bumpHeight];
+    p.bump_length = s->d.r[R_bumpLength];
+    p.bump_position = s->d.r[R_bumpPosition];
+    if (p.kind && strcmp(p.kind, "table") == 0) {
+        if (!s->s[S_file] || !s->s[S_file][0]) {
+            LOG_ERROR(s, "initialization: kind = table needs the parameter file (a CSV path)");
+            return fmi2Error;
+        }
+        if (road_parse_table(s->s[S_file], &table, NULL, NULL, err, sizeof err) != ROAD_OK) {
+            LOG_ERROR(s, "initialization: parameter file: %s", err);
+            road_table_free(&table);
+            return fmi2Error;
+        }
+        p.table_x = table.x;
+        p.table_z_left = table.z_left;
+        p.table_z_right = table.z_right;
+        p.table_n = table.n;
+    }
+    int rc = road_build(&p, &s->res.profile, NULL, NULL, err, sizeof err);
+    road_table_free(&table);
+    if (rc != ROAD_OK) {
+        road_free(&s->res.profile);
+        LOG_ERROR(s, "initialization: %s", err);
+        return fmi2Error;
+    }
+    s->res.built = 1;
+    s->d.r[R_roughnessUsed] = s->res.profile.roughness;
+    for (int i = 1; i <= N_WHEELS; i++) {
+        if (!isfinite(s->d.r[R_wheel_x(i)])) {
+            LOG_ERROR(s, "input wheel[%d].x = %g is not a finite number", i, s->d.r[R_wheel_x(i)]);
+            return fmi2Error;
+        }
+    }
+    evaluate(s, 0.0);
+    return fmi2OK;
+}
+
+fmi2Status model_do_step(Slave *s, double t, double h) {
+    (void)t;
+    evaluate(s, h); /* outputs at the end of the step: positions extrapolated by their rates */
+    return fmi2OK;
+}
+
+fmi2Status model_update_outputs(Slave *s) {
+    evaluate(s, 0.0);
+    return fmi2OK;
+}
+
+void model_free_resources(Slave *s) {
+    if (s->res.built) road_free(&s->res.profile);
+    s->res.built = 0;
+}
