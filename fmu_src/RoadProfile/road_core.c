@@ -360,6 +360,7 @@ int road_build(const RoadParams *p, RoadProfile *out, road_alloc_fn alloc,
     if (err != NULL && errlen > 0) err[0] = '\0';
     if (out == NULL) return fail(err, errlen, ROAD_EPARAM, "road_build: no output profile");
     memset(out, 0, sizeof *out);
+    out->kind = ROAD_INVALID; /* until built: road_eval gives NaN */
     out->free_fn = mem.release;
     if (p == NULL) return fail(err, errlen, ROAD_EPARAM, "road_build: no parameters");
     if (p->kind != NULL && strcmp(p->kind, "flat") == 0) {
@@ -386,6 +387,7 @@ void road_free(RoadProfile *prof)
     if (prof->x != NULL && prof->free_fn != NULL) prof->free_fn(prof->x);
     prof->x = prof->z[0] = prof->z[1] = NULL;
     prof->n = 0;
+    prof->kind = ROAD_INVALID;
 }
 
 /* ---- evaluation (section 8) --------------------------------------------------------- */
@@ -397,6 +399,9 @@ double road_eval(const RoadProfile *prof, int track, double x, double *slope)
     double dxs, dz, t;
     if (slope != NULL) *slope = NAN;
     if (prof == NULL || (track != ROAD_LEFT && track != ROAD_RIGHT) || isnan(x)) return NAN;
+    if (prof->kind != ROAD_FLAT && prof->kind != ROAD_STEP_BUMP && prof->kind != ROAD_PSD &&
+        prof->kind != ROAD_TABLE)
+        return NAN;
     if (prof->kind == ROAD_FLAT || prof->kind == ROAD_STEP_BUMP) {
         if (slope != NULL) *slope = 0.0;
         if (prof->kind == ROAD_FLAT) return 0.0;

@@ -40,7 +40,9 @@ extern "C" {
 #define ROAD_LEFT 0
 #define ROAD_RIGHT 1
 
-/* Kinds, as stored in RoadProfile.kind. */
+/* Kinds, as stored in RoadProfile.kind (ROAD_INVALID before a successful build and after
+ * road_free). */
+#define ROAD_INVALID (-1)
 #define ROAD_FLAT 0
 #define ROAD_STEP_BUMP 1
 #define ROAD_PSD 2
@@ -79,7 +81,7 @@ typedef struct RoadParams {
 
 /* A built profile. Read-only for the caller; release with road_free. */
 typedef struct RoadProfile {
-    int kind;              /* ROAD_FLAT, ROAD_STEP_BUMP, ROAD_PSD, ROAD_TABLE */
+    int kind;              /* ROAD_FLAT, ROAD_STEP_BUMP, ROAD_PSD, ROAD_TABLE, ROAD_INVALID */
     size_t n;              /* samples (psd, table); 0 otherwise */
     double *x;             /* sample positions [n], m */
     double *z[2];          /* elevations [n] of the left and right tracks, m */
@@ -102,16 +104,17 @@ void road_params_init(RoadParams *p);
 
 /* Build a profile. Returns ROAD_OK, or an error code with a message naming the bad
  * parameter in err (err may be NULL; errlen is its size). *out is always left in a state
- * that road_free accepts. */
+ * that road_free accepts; after a failure it is ROAD_INVALID (road_eval gives NaN). */
 int road_build(const RoadParams *p, RoadProfile *out, road_alloc_fn alloc,
                road_free_fn free_fn, char *err, size_t errlen);
 
 /* Elevation (m) of a track (ROAD_LEFT, ROAD_RIGHT) at x (m); *slope (if not NULL) gets
  * dz/dx of the linear interpolant. End values are held outside the samples (slope 0).
- * NaN x, a bad track or a NULL profile give NaN. */
+ * NaN x, a bad track, a NULL or invalid profile give NaN (and a NaN slope). */
 double road_eval(const RoadProfile *prof, int track, double x, double *slope);
 
-/* Release a profile's memory (safe on a zeroed or failed profile, and twice). */
+/* Release a profile's memory (safe on a zeroed or failed profile, and twice); the profile
+ * is then ROAD_INVALID and road_eval gives NaN. */
 void road_free(RoadProfile *prof);
 
 /* Read a CSV profile file. Returns ROAD_OK, ROAD_EFILE (missing file, with its name),
