@@ -290,6 +290,17 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
 
 /* ---- get / set ------------------------------------------------------------------------- */
 
+/* The first Real input whose value or first derivative is NaN or infinite, or NULL. */
+static const VarInfo *non_finite_input(const Slave *s) {
+    for (int vr = 0; vr < N_VARS; vr++) {
+        const VarInfo *v = &MODEL_VARS[vr];
+        if (v->causality == C_INPUT && v->type == T_REAL &&
+            (!isfinite(s->d.r[v->index]) || !isfinite(s->d.dr[v->index])))
+            return v;
+    }
+    return NULL;
+}
+
 /* Outputs read during initialization mode must be valid: initialize on demand. */
 static fmi2Status before_get(Slave *s, size_t nvr, const void *vr, const void *value, const char *fn) {
     if (!allowed(s, MASK_GET, fn)) return fmi2Error;
@@ -303,6 +314,12 @@ static fmi2Status before_get(Slave *s, size_t nvr, const void *vr, const void *v
     }
     /* outputs that feed through from inputs follow an input set since the last step */
     if (s->d.state == ST_STEP_COMPLETE && s->d.outputs_stale) {
+        const VarInfo *bad = non_finite_input(s);
+        if (bad) { /* the outputs cannot follow it: refuse, as fmi2DoStep would */
+            LOG_ERROR(s, "%s: input %s = %g (derivative %g) is not a finite number", fn, bad->name,
+                      s->d.r[bad->index], s->d.dr[bad->index]);
+            return fmi2Error;
+        }
         s->d.outputs_stale = 0;
         if (model_update_outputs(s) > fmi2Warning) return fail(s);
     }
@@ -663,14 +680,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                   "time %.17g", t, s->d.time);
         return fmi2Error;
     }
-    for (int vr = 0; vr < N_VARS; vr++) {
-        const VarInfo *v = &MODEL_VARS[vr];
-        if (v->causality != C_INPUT || v->type != T_REAL) continue;
-        if (!isfinite(s->d.r[v->index]) || !isfinite(s->d.dr[v->index])) {
-            LOG_ERROR(s, "fmi2DoStep: input %s = %g (derivative %g) is not a finite number at t = %g",
-                      v->name, s->d.r[v->index], s->d.dr[v->index], t);
-            return fmi2Error;
-        }
+    const VarInfo *bad = non_finite_input(s);
+    if (bad) {
+        LOG_ERROR(s, "fmi2DoStep: input %s = %g (derivative %g) is not a finite number at t = %g",
+                  bad->name, s->d.r[bad->index], s->d.dr[bad->index], t);
+        return fmi2Error;
     }
     fmi2Status st = model_do_step(s, s->d.time, h);
     if (st > fmi2Warning) return fail(s);
