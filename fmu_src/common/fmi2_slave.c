@@ -699,38 +699,48 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return fmi2Error;
 }
 
-static fmi2Status status_query(Slave *s, const char *fn) {
+/* The status functions: allowed state, a value pointer, and the one kind each provides
+ * (-1: none); fmi2Discard for the others. Every refusal is logged. */
+static fmi2Status status_query(Slave *s, fmi2StatusKind kind, const void *value, int provided,
+                               const char *fn) {
     if (!allowed(s, ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR, fn)) return fmi2Error;
+    if (!value) {
+        LOG_ERROR(s, "%s: value is NULL", fn);
+        return fmi2Error;
+    }
+    if ((int)kind != provided) {
+        slave_log(s, fmi2Discard, "logStatusWarning", "%s: status kind %d is not provided (fmi2DoStep "
+                  "is synchronous and never pending)", fn, (int)kind);
+        return fmi2Discard;
+    }
     return fmi2OK;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    if (status_query(c, "fmi2GetStatus") != fmi2OK || !value) return fmi2Error;
-    if (s != fmi2DoStepStatus) return fmi2Discard;
+    fmi2Status st = status_query(c, s, value, fmi2DoStepStatus, "fmi2GetStatus");
+    if (st != fmi2OK) return st;
     *value = fmi2OK; /* doStep is synchronous: it is never pending */
     return fmi2OK;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    if (status_query(c, "fmi2GetRealStatus") != fmi2OK || !value) return fmi2Error;
-    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    fmi2Status st = status_query(c, s, value, fmi2LastSuccessfulTime, "fmi2GetRealStatus");
+    if (st != fmi2OK) return st;
     *value = ((Slave *)c)->d.time;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s; (void)value;
-    return status_query(c, "fmi2GetIntegerStatus") == fmi2OK ? fmi2Discard : fmi2Error;
+    return status_query(c, s, value, -1, "fmi2GetIntegerStatus");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    if (status_query(c, "fmi2GetBooleanStatus") != fmi2OK || !value) return fmi2Error;
-    if (s != fmi2Terminated) return fmi2Discard;
+    fmi2Status st = status_query(c, s, value, fmi2Terminated, "fmi2GetBooleanStatus");
+    if (st != fmi2OK) return st;
     *value = fmi2False; /* the FMU never asks to end the simulation */
     return fmi2OK;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)s; (void)value;
-    return status_query(c, "fmi2GetStringStatus") == fmi2OK ? fmi2Discard : fmi2Error;
+    return status_query(c, s, value, -1, "fmi2GetStringStatus");
 }
