@@ -373,10 +373,12 @@ int road_build(const RoadParams *p, RoadProfile *out, road_alloc_fn alloc,
         rc = build_psd(p, out, mem, err, errlen);
     else if (p->kind != NULL && strcmp(p->kind, "table") == 0)
         rc = build_table(p, out, mem, err, errlen);
+    else if (p->kind == NULL)
+        return fail(err, errlen, ROAD_EPARAM,
+                    "kind: not given (expected flat, stepBump, psd, table)");
     else
         return fail(err, errlen, ROAD_EPARAM,
-                    "kind: unknown value '%s' (expected flat, stepBump, psd, table)",
-                    shown(p->kind));
+                    "kind: unknown value '%s' (expected flat, stepBump, psd, table)", p->kind);
     if (rc != ROAD_OK) road_free(out);
     return rc;
 }
