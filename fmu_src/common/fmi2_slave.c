@@ -520,14 +520,26 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 }
 
 /* Serialized layout: magic, GUID, sizeof(SlaveData), SlaveData, then each string as a
- * uint32 length (0xFFFFFFFF for NULL) and its bytes. Same build, same machine type only. */
+ * uint32 length (0xFFFFFFFF for NULL) and its bytes, then a 64-bit FNV-1a checksum of all
+ * that. Same build, same machine type only. The checksum matters: SlaveData holds counts and
+ * indices (e.g. the vehicle's number of coordinates), so a corrupted buffer that were
+ * accepted would make later calls read and write out of bounds. */
 static const char MAGIC[8] = {'T', 'R', 'U', 'C', 'K', 'F', 'M', '1'};
+
+static uint64_t checksum(const char *p, size_t n) {
+    uint64_t h = 14695981039346656037ull;
+    for (size_t k = 0; k < n; k++) {
+        h ^= (unsigned char)p[k];
+        h *= 1099511628211ull;
+    }
+    return h;
+}
 
 static size_t serialized_size(const Snapshot *p) {
     size_t n = sizeof MAGIC + sizeof MODEL_GUID + sizeof(uint32_t) + sizeof(SlaveData);
     for (int k = 0; k < N_STRING_ALLOC; k++)
         n += sizeof(uint32_t) + (p->s[k] ? strlen(p->s[k]) : 0);
-    return n;
+    return n + sizeof(uint64_t);
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
@@ -565,6 +577,8 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
         memcpy(o, &len, sizeof len); o += sizeof len;
         if (p->s[k]) { memcpy(o, p->s[k], len); o += len; }
     }
+    uint64_t sum = checksum(serializedState, (size_t)(o - serializedState));
+    memcpy(o, &sum, sizeof sum);
     return fmi2OK;
 }
 
@@ -576,10 +590,11 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         LOG_ERROR(s, "fmi2DeSerializeFMUstate: NULL argument");
         return fmi2Error;
     }
-    const char *in = serializedState, *end = serializedState + size;
+    const char *in = serializedState, *end = serializedState + size - sizeof(uint64_t);
     uint32_t n;
+    uint64_t sum;
     size_t head = sizeof MAGIC + sizeof MODEL_GUID + sizeof n;
-    if (size < head + sizeof(SlaveData) || memcmp(in, MAGIC, sizeof MAGIC) != 0 ||
+    if (size < head + sizeof(SlaveData) + sizeof sum || memcmp(in, MAGIC, sizeof MAGIC) != 0 ||
         memcmp(in + sizeof MAGIC, MODEL_GUID, sizeof MODEL_GUID) != 0) {
         LOG_ERROR(s, "fmi2DeSerializeFMUstate: not a serialized state of this FMU build");
         return fmi2Error;
@@ -587,6 +602,12 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     memcpy(&n, in + sizeof MAGIC + sizeof MODEL_GUID, sizeof n);
     if (n != sizeof(SlaveData)) {
         LOG_ERROR(s, "fmi2DeSerializeFMUstate: state size %u, expected %zu", n, sizeof(SlaveData));
+        return fmi2Error;
+    }
+    memcpy(&sum, end, sizeof sum);
+    if (sum != checksum(serializedState, size - sizeof sum)) {
+        LOG_ERROR(s, "fmi2DeSerializeFMUstate: checksum mismatch: the serialized state (%zu bytes) "
+                  "is corrupt or truncated", size);
         return fmi2Error;
     }
     Snapshot *p = calloc(1, sizeof *p);
@@ -610,6 +631,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         p->s[k][len] = '\0';
         in += len;
     }
+    if (in != end) goto truncated;
     if (*FMUstate) free_snapshot(*FMUstate);
     *FMUstate = p;
     return fmi2OK;
