@@ -134,6 +134,22 @@ static int check_variable(Slave *s, const VarInfo *v) {
     return 1;
 }
 
+/* After a model call that wrote the outputs: every Real output and calculated parameter is a
+ * finite number. An input or parameter so large that the model overflows must not reach the
+ * master as inf or NaN with fmi2OK: the call fails, naming the first such output. */
+static int outputs_finite(Slave *s, const char *fn) {
+    for (int vr = 0; vr < N_VARS; vr++) {
+        const VarInfo *v = &MODEL_VARS[vr];
+        if (v->type == T_REAL && (v->causality == C_OUTPUT || v->causality == C_CALCULATED) &&
+            !isfinite(s->d.r[v->index])) {
+            LOG_ERROR(s, "%s: output %s = %g is not a finite number (an input or parameter is out "
+                      "of the model's range)", fn, v->name, s->d.r[v->index]);
+            return 0;
+        }
+    }
+    return 1;
+}
+
 /* Generic checks of parameters and inputs, then the model's own initialization. */
 static fmi2Status initialize(Slave *s) {
     if (s->d.initialized) return fmi2OK;
@@ -150,7 +166,9 @@ static fmi2Status initialize(Slave *s) {
     model_free_resources(s);
     s->resources_ready = 0;
     fmi2Status st = model_initialize(s);
-    if (st <= fmi2Warning) s->d.initialized = s->resources_ready = 1;
+    if (st <= fmi2Warning) s->resources_ready = 1;
+    if (st <= fmi2Warning && !outputs_finite(s, "initialization")) st = fmi2Error;
+    if (st <= fmi2Warning) s->d.initialized = 1;
     return st;
 }
 
@@ -321,7 +339,7 @@ static fmi2Status before_get(Slave *s, size_t nvr, const void *vr, const void *v
             return fmi2Error;
         }
         s->d.outputs_stale = 0;
-        if (model_update_outputs(s) > fmi2Warning) return fail(s);
+        if (model_update_outputs(s) > fmi2Warning || !outputs_finite(s, fn)) return fail(s);
     }
     return fmi2OK;
 }
@@ -354,6 +372,12 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         const VarInfo *v = lookup(s, vr[k], T_REAL, "fmi2GetReal");
         if (!v) return fmi2Error;
         value[k] = s->d.r[v->index];
+        if (!isfinite(value[k]) && (v->causality == C_OUTPUT || v->causality == C_CALCULATED)) {
+            /* only after a call that failed on it (error state): never hand it out as fmi2OK */
+            LOG_ERROR(s, "fmi2GetReal: %s = %g is not a finite number (the call that computed it "
+                      "failed)", v->name, value[k]);
+            return fmi2Error;
+        }
     }
     return fmi2OK;
 }
@@ -709,7 +733,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         return fmi2Error;
     }
     fmi2Status st = model_do_step(s, s->d.time, h);
-    if (st > fmi2Warning) return fail(s);
+    if (st > fmi2Warning || !outputs_finite(s, "fmi2DoStep")) return fail(s);
     s->d.outputs_stale = 0;
     s->d.time += h;
     memset(s->d.dr, 0, sizeof s->d.dr); /* input derivatives apply to one step only */
