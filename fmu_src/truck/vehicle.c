@@ -110,6 +110,13 @@ int veh_equilibrium(const Vehicle *v, const double z_road[], double y[], char *e
         snprintf(err, errlen, "the stiffness matrix is singular: no static equilibrium");
         return 0;
     }
+    for (int k = 0; k < n; k++) {
+        if (!isfinite(q[k])) {
+            snprintf(err, errlen, "the static equilibrium overflows (coordinate %d = %g): a "
+                     "parameter or road height is out of range", k + 1, q[k]);
+            return 0;
+        }
+    }
     memset(y, 0, sizeof(double) * veh_state_size(v));
     memcpy(y, q, sizeof(double) * n);
     for (int w = 0; w < v->n_wheels; w++) {
