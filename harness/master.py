@@ -7,7 +7,11 @@ Order within one communication step ``[t, t + h]`` (the same at every step):
    positions (the road FMU's outputs after setting its inputs ``wheel[i].x``);
 3. extra FMUs (e.g. a bridge) add their contributions to the elevations (connections);
 4. set the truck's inputs ``wheel[i].zRoad = z``, ``speed = v(t)`` and, if the truck can
-   interpolate inputs, their first derivatives ``dz/dt = slope * v`` and ``dv/dt``;
+   interpolate inputs, their first derivatives ``dv/dt`` and ``dz/dt``: by default the secant
+   ``(z(x + v h) - z(x)) / h`` from a second road evaluation at the positions the wheels reach
+   at the end of the step (exact at both ends of the step; ``rate="slope"`` uses the road's
+   slope times the speed instead, which is off inside a step that crosses a kink of a sampled
+   profile);
 5. ``fmi2DoStep`` on every FMU; record the outputs at ``t + h``.
 
 At ``t = 0`` the truck is initialized on the road heights under its wheels, so it starts in
@@ -86,13 +90,16 @@ def default_outputs(n_wheels: int) -> list[str]:
 
 def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float,
         dt: float = 0.005, params: dict | None = None, outputs: list[str] | None = None,
-        interpolate: bool = True, truck_instance: FMUInstance | None = None) -> Result:
+        interpolate: bool = True, truck_instance: FMUInstance | None = None,
+        rate: str = "secant") -> Result:
     """Run one truck on one road at a fixed communication step ``dt`` up to ``t_end``.
 
     ``road`` is a road FMU instance (initialized by the caller) or a function of the wheel
     positions returning ``(z, dz/dx)`` arrays. ``interpolate``: pass input derivatives to the
     truck (when it can interpolate inputs), so the road is linear in time inside a step.
     """
+    if rate not in ("secant", "slope"):
+        raise ValueError(f"rate must be 'secant' or 'slope', got {rate!r}")
     if not (dt > 0) or not np.isfinite(dt):
         raise ValueError(f"communication step must be > 0, got {dt}")
     if not (t_end > 0) or not np.isfinite(t_end):
@@ -145,8 +152,13 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
             z_port.write(z)
             v_port.write([v])
             if interpolate:
-                z_port.write_derivatives(slope * v)
-                v_port.write_derivatives([(speed(tk + dt) - v) / dt])
+                v_end = speed(tk + dt)
+                if rate == "secant":
+                    z_end, _ = road_at(x + 0.5 * (v + v_end) * dt)
+                    z_port.write_derivatives((z_end - z) / dt)
+                else:
+                    z_port.write_derivatives(slope * v)
+                v_port.write_derivatives([(v_end - v) / dt])
             if isinstance(road, FMUInstance):
                 road.do_step(dt)
             inst.do_step(dt)

@@ -1,0 +1,143 @@
+"""One run of a truck on a road, its maxima and impact factors (paper Eq. 2).
+
+A :class:`Case` is everything that defines a run; :func:`run_case` runs it with the truck
+FMU and the road FMU and returns a :class:`CaseResult`. Definitions used everywhere:
+
+* Static response ``R_s``: the truck FMU's flat-road static force (``*.Static`` outputs).
+* Dynamic response ``R_d``: the absolute maximum of the force over the run window. For an
+  axle it is the larger of its two wheel lines (the paper's forces are per wheel line).
+* ``Imp = (R_d / R_s - 1) * 100 %``.
+* Step-bump runs: the bump starts ``BUMP_AHEAD`` ahead of the front wheel at t = 0; the run
+  (and the maximum) ends ``BUMP_SETTLE`` after the last axle has left the bump.
+* Road runs: the paper's 800 ft; the truck starts with its last axle at the start of the
+  profile (fully on it) and the maximum is taken over the whole run.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .fmu import FMUInstance
+from .master import Speed, fmu_path, run, wheel_count
+
+MPH = 0.44704          # m/s
+FT = 0.3048            # m
+INCH = 0.0254          # m
+KIP = 4448.2216        # N
+PAPER_RUN_LENGTH = 800 * FT
+BUMP_AHEAD = 1.0       # m
+BUMP_SETTLE = 1.0      # s
+BUMP_LENGTH = 18 * INCH
+BUMP_HEIGHT = {"H20_44": 0.75 * INCH, "HS20_44": 0.5 * INCH}
+
+# Integration settings: the paper's (RK4 at 5 ms, road sampled every 5 ms) and a converged one.
+SETTINGS = {
+    "paper": {"dt": 0.005, "solverStep": 0.005},
+    "converged": {"dt": 0.001, "solverStep": 0.0005},
+}
+
+ROAD_CLASSES = ("very_good", "good", "average", "poor")
+
+
+@dataclass(frozen=True)
+class Case:
+    truck: str
+    speed: float                       # m/s
+    road: tuple                        # road FMU parameters as sorted (name, value) pairs
+    params: tuple = ()                 # truck parameter overrides as (name, value) pairs
+    t_end: float = 10.0
+    dt: float = 0.005
+    start_position: float = 0.0
+
+    @property
+    def road_params(self) -> dict:
+        return dict(self.road)
+
+    @property
+    def truck_params(self) -> dict:
+        return dict(self.params)
+
+
+@dataclass
+class CaseResult:
+    case: Case
+    wheel_max: dict                    # quantity -> array per wheel (N)
+    wheel_static: dict                 # quantity -> array per wheel (N)
+    axle_max: dict = field(default_factory=dict)
+    axle_static: dict = field(default_factory=dict)
+    history: object = None             # master.Result when asked for
+
+    def impact(self, quantity: str, axle: int) -> float:
+        """Impact factor in % of an axle (1-based), larger wheel line."""
+        return (self.axle_max[quantity][axle - 1] / self.axle_static[quantity][axle - 1] - 1) * 100
+
+
+QUANTITIES = ("tire", "suspension")
+
+
+def make_case(truck: str, speed: float, road: dict, params: dict | None = None,
+              t_end: float | None = None, dt: float = 0.005, start_position: float = 0.0) -> Case:
+    return Case(truck, float(speed), tuple(sorted(road.items())), tuple(sorted((params or {}).items())),
+                float(t_end if t_end is not None else 10.0), float(dt), float(start_position))
+
+
+def wheel_offsets(truck: str, params: dict | None = None) -> np.ndarray:
+    with FMUInstance(fmu_path(truck), "offsets", params) as inst:
+        inst._call("setup", inst._fmu.setupExperiment, None, 0.0)
+        inst._call("enter initialization", inst._fmu.enterInitializationMode)
+        n = wheel_count(inst)
+        return np.array([inst.get(f"wheel[{i}].offset") for i in range(1, n + 1)])
+
+
+def bump_case(truck: str, speed: float, damping: float, setting: str = "paper",
+              params: dict | None = None, height: float | None = None) -> Case:
+    s = SETTINGS[setting]
+    p = {"dampingRatio": damping, "solverStep": s["solverStep"], **(params or {})}
+    length_of_truck = -wheel_offsets(truck, p).min()
+    t_end = (BUMP_AHEAD + BUMP_LENGTH + length_of_truck) / speed + BUMP_SETTLE
+    road = {"kind": "stepBump", "bumpHeight": BUMP_HEIGHT[truck] if height is None else height,
+            "bumpLength": BUMP_LENGTH, "bumpPosition": BUMP_AHEAD}
+    return make_case(truck, speed, road, p, t_end, s["dt"], 0.0)
+
+
+def road_case(truck: str, speed: float, road_class: str, seed: int, setting: str = "paper",
+              params: dict | None = None, method: str = "filter") -> Case:
+    if road_class not in ROAD_CLASSES:
+        raise ValueError(f"unknown road class {road_class!r}; expected one of {', '.join(ROAD_CLASSES)}")
+    s = SETTINGS[setting]
+    p = {"dampingRatio": 0.1, "solverStep": s["solverStep"], **(params or {})}
+    start = -wheel_offsets(truck, p).min()  # last axle at the start of the profile
+    road = {"kind": "psd", "roadClass": road_class, "seed": int(seed), "method": method}
+    return make_case(truck, speed, road, p, PAPER_RUN_LENGTH / speed, s["dt"], start)
+
+
+def run_case(case: Case, keep_history: bool = False, outputs: list[str] | None = None) -> CaseResult:
+    """Run a case with the truck FMU and the road FMU."""
+    road = FMUInstance(fmu_path("RoadProfile"), "road", case.road_params)
+    try:
+        road.initialize()
+        params = {**case.truck_params, "startPosition": case.start_position}
+        with FMUInstance(fmu_path(case.truck), "truck", params) as truck:
+            nw = wheel_count(truck)
+            res = run(case.truck, road, Speed(case.speed), case.t_end, case.dt,
+                      outputs=outputs, truck_instance=truck)
+    finally:
+        road.terminate()
+    wheel_max, wheel_static, axle_max, axle_static = {}, {}, {}, {}
+    for q in QUANTITIES:
+        names = [f"wheel[{i}].{q}Force" for i in range(1, nw + 1)]
+        wheel_max[q] = np.array([np.max(np.abs(res[n])) for n in names])
+        wheel_static[q] = np.array([res.static[n] for n in names])
+        axle_max[q] = np.maximum(wheel_max[q][0::2], wheel_max[q][1::2])
+        axle_static[q] = np.maximum(wheel_static[q][0::2], wheel_static[q][1::2])
+    return CaseResult(case, wheel_max, wheel_static, axle_max, axle_static,
+                      res if keep_history else None)
+
+
+def speed_mph(case: Case) -> float:
+    return round(case.speed / MPH, 6)
+
+
+__all__ = ["Case", "CaseResult", "make_case", "bump_case", "road_case", "run_case", "SETTINGS",
+           "MPH", "FT", "INCH", "KIP", "ROAD_CLASSES", "QUANTITIES"]

@@ -1,0 +1,256 @@
+"""``truck-impact``: the command line of the harness.
+
+    truck-impact run --truck HS20_44 --road psd --road-class good --seed 1 --mph 55
+    truck-impact table 4 [--markdown | --csv] [--seeds 5] [--setting paper|converged]
+    truck-impact paper --out DIR
+
+Bad input gives one line naming the problem and exit status 2; nothing half-written is left
+looking complete (files are written to a temporary name and renamed when whole).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import FMU_DIR, ROOT, TRUCKS
+from .cases import (FT, KIP, MPH, QUANTITIES, ROAD_CLASSES, SETTINGS, bump_case, make_case,
+                    road_case, run_case, wheel_offsets)
+from .fmu import FMUError
+
+
+class UserError(Exception):
+    """A problem with what the user asked for: reported in one line."""
+
+
+def ensure_fmus(names=("H20_44", "HS20_44", "RoadProfile")):
+    """Build missing FMUs when the source tree is here (an editable install)."""
+    missing = [n for n in names if not (FMU_DIR / f"{n}.fmu").exists()]
+    if not missing:
+        return
+    builder = ROOT / "build_fmu.py"
+    if not builder.exists():
+        raise UserError(f"FMU not found: {FMU_DIR / (missing[0] + '.fmu')}; build it with "
+                        "python build_fmu.py")
+    sys.path.insert(0, str(ROOT))
+    import build_fmu
+    build_fmu.main(list(missing))
+
+
+def parse_assignments(items, what) -> dict:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise UserError(f"{what} {item!r}: expected NAME=VALUE")
+        k, v = item.split("=", 1)
+        try:
+            out[k] = float(v) if k not in ("kind", "roadClass", "method", "file") else v
+        except ValueError:
+            out[k] = v
+        if k == "seed":
+            out[k] = int(float(v))
+    return out
+
+
+def positive(name):
+    def conv(s):
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
+        if not np.isfinite(v) or v <= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {s}")
+        return v
+    return conv
+
+
+def nonnegative(name):
+    def conv(s):
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
+        if not np.isfinite(v) or v < 0:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {s}")
+        return v
+    return conv
+
+
+def write_atomic(path: Path, text: str):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "w", newline="") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+# ---- run ---------------------------------------------------------------------------------
+
+def cmd_run(a) -> int:
+    truck_params = parse_assignments(a.set, "--set")
+    road_params = parse_assignments(a.road_set, "--road-set")
+    if a.damping is not None:
+        truck_params["dampingRatio"] = a.damping
+    speed = a.speed if a.speed is not None else (a.mph * MPH if a.mph is not None else None)
+    if speed is None:
+        raise UserError("give the speed with --speed (m/s) or --mph")
+    setting = SETTINGS[a.setting]
+    dt = a.dt or setting["dt"]
+    truck_params.setdefault("solverStep", a.solver_step or min(setting["solverStep"], dt))
+    if a.road == "bump":
+        c = bump_case(a.truck, speed, truck_params.get("dampingRatio", 0.1), a.setting, truck_params,
+                      height=a.bump_height)
+        c = make_case(a.truck, speed, {**c.road_params, **road_params}, c.truck_params, c.t_end, dt, 0.0)
+    elif a.road == "psd":
+        if a.road_class not in ROAD_CLASSES and len(a.road_class) != 1:
+            raise UserError(f"unknown road class {a.road_class!r}; expected one of "
+                            f"{', '.join(ROAD_CLASSES)} or an ISO 8608 class A-H")
+        c = road_case(a.truck, speed, a.road_class if a.road_class in ROAD_CLASSES else "good", a.seed,
+                      a.setting, truck_params, a.method)
+        road = {**c.road_params, "roadClass": a.road_class, **road_params}
+        t_end = (a.length or 800 * FT) / speed
+        c = make_case(a.truck, speed, road, c.truck_params, t_end, dt, c.start_position)
+    elif a.road == "table":
+        if not a.profile:
+            raise UserError("--road table needs --profile FILE (CSV with x,zLeft,zRight)")
+        if not Path(a.profile).is_file():
+            raise UserError(f"profile file not found: {a.profile}")
+        start = -wheel_offsets(a.truck, truck_params).min()
+        length = a.length or 800 * FT
+        c = make_case(a.truck, speed, {"kind": "table", "file": str(Path(a.profile).resolve()), **road_params},
+                      truck_params, length / speed, dt, start)
+    else:
+        c = make_case(a.truck, speed, {"kind": "flat", **road_params}, truck_params,
+                      (a.length or 100.0) / speed, dt, 0.0)
+    res = run_case(c, keep_history=bool(a.out))
+    print(f"{a.truck} at {speed:.3f} m/s ({speed / MPH:.1f} mph), road {dict(c.road)}, "
+          f"{c.t_end:.3f} s at dt = {dt:g} s")
+    print(f"{'axle':>5} {'quantity':>11} {'static kN':>10} {'max kN':>10} {'max kips':>9} {'impact %':>9}")
+    for j in range(len(res.axle_max["tire"])):
+        for q in QUANTITIES:
+            print(f"{j + 1:>5} {q:>11} {res.axle_static[q][j] / 1e3:10.3f} {res.axle_max[q][j] / 1e3:10.3f} "
+                  f"{res.axle_max[q][j] / KIP:9.3f} {res.impact(q, j + 1):9.2f}")
+    if a.out:
+        h = res.history
+        lines = [",".join(["time"] + h.names)]
+        lines += [",".join(repr(float(v)) for v in row) for row in np.column_stack([h.t, h.data])]
+        write_atomic(Path(a.out), "\n".join(lines) + "\n")
+        print(f"histories: {a.out}")
+    return 0
+
+
+# ---- table / paper --------------------------------------------------------------------------
+
+def table_number(s):
+    try:
+        n = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"table must be a number 1-15, got {s!r}") from None
+    if not 1 <= n <= 15:
+        raise argparse.ArgumentTypeError(f"table must be 1-15, got {n}")
+    return n
+
+
+def cmd_table(a) -> int:
+    from .paper import build_tables, format_table
+    fmt = "csv" if a.csv else "markdown" if a.markdown else "text"
+    tables = build_tables([a.number], a.setting, a.seeds, a.workers, progress=None)
+    print(f"setting: {a.setting} ({SETTINGS[a.setting]}), seeds per road case: {a.seeds}")
+    print(format_table(a.number, tables[a.number], fmt))
+    return 0
+
+
+def cmd_paper(a) -> int:
+    from .report import write_report
+    out = Path(a.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out} exists and is not a directory")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.partial-"))
+    try:
+        write_report(tmp, setting=a.setting, seeds=a.seeds, workers=a.workers, figures=not a.no_figures)
+        out.mkdir(exist_ok=True)
+        for p in tmp.iterdir():
+            dst = out / p.name
+            if dst.is_dir():
+                shutil.rmtree(dst)
+            os.replace(p, dst)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(f"report: {out / 'report.md'}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="truck-impact", description="Truck impact factors with the "
+                                 "H20-44 / HS20-44 FMUs and the road FMU (Wang, Shahawy & Huang 1993)")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="one case: maxima and impact factors, histories to CSV")
+    r.add_argument("--truck", choices=TRUCKS, default="HS20_44")
+    r.add_argument("--road", choices=("flat", "bump", "psd", "table"), default="psd")
+    r.add_argument("--road-class", default="good", help=f"{', '.join(ROAD_CLASSES)} or ISO 8608 A-H")
+    r.add_argument("--seed", type=int, default=1)
+    r.add_argument("--method", choices=("filter", "harmonic"), default="filter")
+    r.add_argument("--profile", help="CSV profile (x,zLeft,zRight) for --road table")
+    r.add_argument("--bump-height", type=positive("--bump-height"), help="m (default: the paper's)")
+    r.add_argument("--speed", type=positive("--speed"), help="m/s")
+    r.add_argument("--mph", type=positive("--mph"), help="speed in mph")
+    r.add_argument("--damping", type=nonnegative("--damping"), help="suspension damping ratio (0.1)")
+    r.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
+    r.add_argument("--dt", type=positive("--dt"), help="communication step, s")
+    r.add_argument("--solver-step", type=positive("--solver-step"), help="truck RK4 step, s")
+    r.add_argument("--length", type=positive("--length"), help="run length, m (psd: 800 ft)")
+    r.add_argument("--set", action="append", metavar="NAME=VALUE", help="truck FMU parameter")
+    r.add_argument("--road-set", action="append", metavar="NAME=VALUE", help="road FMU parameter")
+    r.add_argument("--out", help="write the force histories to this CSV")
+    r.set_defaults(func=cmd_run)
+
+    t = sub.add_parser("table", help="the paper's Table N recomputed, beside the paper's values")
+    t.add_argument("number", type=table_number)
+    g = t.add_mutually_exclusive_group()
+    g.add_argument("--csv", action="store_true")
+    g.add_argument("--markdown", action="store_true")
+    t.add_argument("--seeds", type=int, default=5, help="road realizations per case (paper: 5)")
+    t.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
+    t.add_argument("--workers", type=int, default=None)
+    t.set_defaults(func=cmd_table)
+
+    p = sub.add_parser("paper", help="every table and figure of the paper into DIR with report.md")
+    p.add_argument("--out", required=True)
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--no-figures", action="store_true")
+    p.set_defaults(func=cmd_paper)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = parser()
+    a = ap.parse_args(argv)
+    for name in ("seeds", "workers"):
+        v = getattr(a, name, None)
+        if v is not None and v < 1:
+            ap.error(f"--{name} must be >= 1, got {v}")
+    try:
+        ensure_fmus()
+        return a.func(a)
+    except (UserError, FMUError, ValueError, FileNotFoundError, KeyError) as exc:
+        msg = str(exc).strip("'\"")
+        print(f"truck-impact: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("truck-impact: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

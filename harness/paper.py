@@ -1,0 +1,222 @@
+"""The paper's studies (Tables 1-15) as cases, and the tables rebuilt next to the paper's values.
+
+The paper's tables are kept as CSVs in ``harness/paper_tables/`` (identical copies of
+``shared/reference/tables/``; a test checks it). Forces there are in kips per wheel line.
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .batch import run_cases
+from .cases import FT, KIP, MPH, ROAD_CLASSES, bump_case, road_case
+
+TABLE_DIR = Path(__file__).resolve().parent / "paper_tables"
+AXLES = {"H20_44": ("front", "rear"), "HS20_44": ("steer", "tractor", "trailer")}
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    number: int
+    file: str
+    truck: str
+    kind: str               # bump, road, L2
+    quantity: str | None    # tire, suspension (None: both, Table 15)
+    axles: tuple            # axle names in the table
+    title: str
+
+
+def _spec(n, file, truck, kind, quantity, axles, title):
+    return TableSpec(n, file, truck, kind, quantity, tuple(axles), title)
+
+
+H20, HS20 = "H20_44", "HS20_44"
+TABLES = {s.number: s for s in [
+    _spec(1, "table01_h20_bump_suspension.csv", H20, "bump", "suspension", AXLES[H20], "H20-44 suspension forces, 3/4 in x 18 in step bump"),
+    _spec(2, "table02_h20_bump_tire.csv", H20, "bump", "tire", AXLES[H20], "H20-44 tire forces, 3/4 in x 18 in step bump"),
+    _spec(3, "table03_hs20_bump_suspension.csv", HS20, "bump", "suspension", AXLES[HS20], "HS20-44 suspension forces, 1/2 in x 18 in step bump"),
+    _spec(4, "table04_hs20_bump_tire.csv", HS20, "bump", "tire", AXLES[HS20], "HS20-44 tire forces, 1/2 in x 18 in step bump"),
+    _spec(5, "table05_h20_front_suspension_roads.csv", H20, "road", "suspension", ["front"], "H20-44 front axle suspension forces, roads"),
+    _spec(6, "table06_h20_rear_suspension_roads.csv", H20, "road", "suspension", ["rear"], "H20-44 rear axle suspension forces, roads"),
+    _spec(7, "table07_h20_front_tire_roads.csv", H20, "road", "tire", ["front"], "H20-44 front axle tire forces, roads"),
+    _spec(8, "table08_h20_rear_tire_roads.csv", H20, "road", "tire", ["rear"], "H20-44 rear axle tire forces, roads"),
+    _spec(9, "table09_hs20_steer_suspension_roads.csv", HS20, "road", "suspension", ["steer"], "HS20-44 steer axle suspension forces, roads"),
+    _spec(10, "table10_hs20_tractor_suspension_roads.csv", HS20, "road", "suspension", ["tractor"], "HS20-44 tractor axle suspension forces, roads"),
+    _spec(11, "table11_hs20_trailer_suspension_roads.csv", HS20, "road", "suspension", ["trailer"], "HS20-44 trailer axle suspension forces, roads"),
+    _spec(12, "table12_hs20_steer_tire_roads.csv", HS20, "road", "tire", ["steer"], "HS20-44 steer axle tire forces, roads"),
+    _spec(13, "table13_hs20_tractor_tire_roads.csv", HS20, "road", "tire", ["tractor"], "HS20-44 tractor axle tire forces, roads"),
+    _spec(14, "table14_hs20_trailer_tire_roads.csv", HS20, "road", "tire", ["trailer"], "HS20-44 trailer axle tire forces, roads"),
+    _spec(15, "table15_hs20_L2.csv", HS20, "L2", None, AXLES[HS20], "HS20-44 at 55 mph, good road, damped: trailer-axle distance L2"),
+]}
+
+
+def paper_rows(n: int) -> list[dict]:
+    with open(TABLE_DIR / TABLES[n].file, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _num(s):
+    return float(s) if s not in ("", None) else float("nan")
+
+
+@dataclass
+class Row:
+    """One row of a rebuilt table: keys as in the paper's CSV, our values, the paper's."""
+    key: dict
+    ours: dict          # column -> value (impact %, max kips)
+    spread: dict        # column -> (std, min, max) over seeds, road tables
+    paper: dict         # column -> value
+
+
+def _cases_for(spec: TableSpec, setting: str, seeds: int, params: dict | None):
+    """[(row key, column prefix, case)] for a table."""
+    out = []
+    p = params or {}
+    for prow in paper_rows(spec.number):
+        axle = prow["axle"]
+        if spec.kind == "bump":
+            mph = float(prow["speed_mph"])
+            key = {"axle": axle, "speed_mph": mph}
+            for prefix, zeta in (("undamped", 0.0), ("damped", 0.1)):
+                out.append((key, prefix, bump_case(spec.truck, mph * MPH, zeta, setting, p)))
+        elif spec.kind == "road":
+            mph, road = float(prow["speed_mph"]), prow["road"]
+            key = {"axle": axle, "speed_mph": mph, "road": road}
+            for seed in range(1, seeds + 1):
+                out.append((key, "", road_case(spec.truck, mph * MPH, road, seed, setting, p)))
+        else:
+            L2 = float(prow["L2_ft"])
+            key = {"axle": axle, "L2_ft": L2}
+            for seed in range(1, seeds + 1):
+                out.append((key, "", road_case(spec.truck, 55 * MPH, "good", seed, setting,
+                                                {**p, "trailerAxleDistance": L2 * FT})))
+    return out
+
+
+def table_cases(numbers, setting="paper", seeds=5, params=None):
+    return {n: _cases_for(TABLES[n], setting, seeds, params) for n in numbers}
+
+
+def _paper_lookup(spec):
+    out = {}
+    for r in paper_rows(spec.number):
+        if spec.kind == "bump":
+            k = (r["axle"], float(r["speed_mph"]))
+            out[k] = {"undamped_impact_pct": _num(r["undamped_impact_pct"]),
+                      "damped_impact_pct": _num(r["damped_impact_pct"]),
+                      "undamped_max_kips": _num(r["undamped_max_kips"]),
+                      "damped_max_kips": _num(r["damped_max_kips"]), "static_kips": _num(r["static_kips"])}
+        elif spec.kind == "road":
+            k = (r["axle"], float(r["speed_mph"]), r["road"])
+            out[k] = {"impact_pct": _num(r["impact_pct"]), "max_kips": _num(r["max_kips"]),
+                      "static_kips": _num(r["static_kips"])}
+        else:
+            k = (r["axle"], float(r["L2_ft"]))
+            out[k] = {c: _num(r[c]) for c in ("susp_static_kips", "susp_max_kips", "susp_impact_pct",
+                                              "tire_static_kips", "tire_max_kips", "tire_impact_pct")}
+    return out
+
+
+def assemble(n: int, cases, results) -> list[Row]:
+    """Rows of Table n from its cases and their results (same order)."""
+    spec = TABLES[n]
+    axes = AXLES[spec.truck]
+    paper = _paper_lookup(spec)
+    groups: dict[tuple, dict] = {}
+    for (key, prefix, _case), res in zip(cases, results):
+        k = tuple(key.values())
+        g = groups.setdefault(k, {"key": key, "cols": {}})
+        j = axes.index(key["axle"])
+        quantities = [spec.quantity] if spec.quantity else ["suspension", "tire"]
+        for q in quantities:
+            col = prefix if spec.kind != "L2" else ("susp" if q == "suspension" else "tire")
+            g["cols"].setdefault(col, {"max": [], "static": None})
+            g["cols"][col]["max"].append(res.axle_max[q][j] / KIP)
+            g["cols"][col]["static"] = res.axle_static[q][j] / KIP
+    rows = []
+    for k, g in groups.items():
+        ours, spread = {}, {}
+        for col, v in g["cols"].items():
+            mx = np.array(v["max"])
+            imp = (mx / v["static"] - 1) * 100
+            pre = f"{col}_" if col else ""
+            ours[f"{pre}static_kips"] = v["static"]
+            ours[f"{pre}max_kips"] = float(mx.mean())
+            ours[f"{pre}impact_pct"] = float(imp.mean())
+            if len(imp) > 1:
+                spread[f"{pre}impact_pct"] = (float(imp.std(ddof=1)), float(imp.min()), float(imp.max()),
+                                              float(np.percentile(imp, 5)), float(np.percentile(imp, 95)))
+        rows.append(Row(g["key"], ours, spread, paper.get(k, {})))
+    return rows
+
+
+def build_tables(numbers, setting="paper", seeds=5, workers=None, progress=None, params=None):
+    """Run every case the tables need (shared cases once) and assemble them."""
+    per_table = table_cases(numbers, setting, seeds, params)
+    flat = [c for n in numbers for (_, _, c) in per_table[n]]
+    results = run_cases(flat, workers=workers, progress=progress, label="paper runs")
+    out, i = {}, 0
+    for n in numbers:
+        m = len(per_table[n])
+        out[n] = assemble(n, per_table[n], results[i:i + m])
+        i += m
+    return out
+
+
+def impact_columns(spec: TableSpec) -> list[str]:
+    if spec.kind == "bump":
+        return ["undamped_impact_pct", "damped_impact_pct"]
+    if spec.kind == "road":
+        return ["impact_pct"]
+    return ["susp_impact_pct", "tire_impact_pct"]
+
+
+def differences(n: int, rows: list[Row]) -> dict[str, np.ndarray]:
+    """Ours minus paper, impact points, per impact column (NaN where the paper has N/A)."""
+    spec = TABLES[n]
+    return {c: np.array([r.ours.get(c, np.nan) - r.paper.get(c, np.nan) for r in rows])
+            for c in impact_columns(spec)}
+
+
+def format_table(n: int, rows: list[Row], fmt: str = "text") -> str:
+    spec = TABLES[n]
+    keys = list(rows[0].key) if rows else []
+    cols = impact_columns(spec)
+    header = keys + [h for c in cols for h in (f"{c} (ours)", f"{c} (paper)", "diff")]
+    if spec.kind in ("road", "L2"):
+        header += [f"{c} std" for c in cols]
+    lines = []
+    for r in rows:
+        vals = [str(r.key[k]) if not isinstance(r.key[k], float) else f"{r.key[k]:g}" for k in keys]
+        for c in cols:
+            o, p = r.ours.get(c, np.nan), r.paper.get(c, np.nan)
+            vals += [f"{o:.2f}", "N/A" if np.isnan(p) else f"{p:.2f}", "" if np.isnan(p) else f"{o - p:+.2f}"]
+        if spec.kind in ("road", "L2"):
+            vals += [f"{r.spread[c][0]:.2f}" if c in r.spread else "" for c in cols]
+        lines.append(vals)
+    d = differences(n, rows)
+    summary = "; ".join(f"{c}: mean |diff| {np.nanmean(np.abs(v)):.2f}, max |diff| {np.nanmax(np.abs(v)):.2f} points"
+                        for c, v in d.items())
+    title = f"Table {n}: {spec.title}"
+    if fmt == "csv":
+        import io
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(header)
+        w.writerows(lines)
+        return buf.getvalue()
+    if fmt == "markdown":
+        out = [f"**{title}**", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        out += ["| " + " | ".join(v) + " |" for v in lines]
+        return "\n".join(out + ["", summary, ""])
+    widths = [max(len(h), *(len(v[i]) for v in lines)) for i, h in enumerate(header)]
+    out = [title, "  ".join(h.rjust(w) for h, w in zip(header, widths))]
+    out += ["  ".join(v.rjust(w) for v, w in zip(vals, widths)) for vals in lines]
+    return "\n".join(out + [summary, ""])
+
+
+__all__ = ["TABLES", "TableSpec", "Row", "paper_rows", "table_cases", "assemble", "build_tables",
+           "differences", "format_table", "impact_columns", "ROAD_CLASSES"]

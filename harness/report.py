@@ -1,0 +1,188 @@
+"""``truck-impact paper``: every table of the paper recomputed, the figures, and report.md.
+
+Figures need matplotlib (the optional extra ``plot``); without it the report has the tables
+only and says so.
+"""
+from __future__ import annotations
+
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .batch import run_cases
+from .cases import KIP, MPH, ROAD_CLASSES, SETTINGS, bump_case, road_case
+from .paper import TABLES, build_tables, differences, format_table, impact_columns
+
+FIGURE_CASES = {
+    # paper figure -> (title, case factory, output)
+    "fig06": ("Fig. 6: H20-44 rear tire force, 3/4 in bump, 55 mph, undamped",
+              lambda s: bump_case("H20_44", 55 * MPH, 0.0, s), "axle[2]", "tire"),
+    "fig07": ("Fig. 7: H20-44 rear tire force, 3/4 in bump, 55 mph, damped",
+              lambda s: bump_case("H20_44", 55 * MPH, 0.1, s), "axle[2]", "tire"),
+    "fig08": ("Fig. 8: HS20-44 tractor tire force, 1/2 in bump, 35 mph, undamped",
+              lambda s: bump_case("HS20_44", 35 * MPH, 0.0, s), "axle[2]", "tire"),
+    "fig09": ("Fig. 9: HS20-44 tractor tire force, 1/2 in bump, 35 mph, damped",
+              lambda s: bump_case("HS20_44", 35 * MPH, 0.1, s), "axle[2]", "tire"),
+    "fig18": ("Fig. 18: H20-44 rear suspension force, average road, 75 mph",
+              lambda s: road_case("H20_44", 75 * MPH, "average", 1, s), "axle[2]", "suspension"),
+    "fig19": ("Fig. 19: H20-44 rear tire force, average road, 75 mph",
+              lambda s: road_case("H20_44", 75 * MPH, "average", 1, s), "axle[2]", "tire"),
+    "fig20": ("Fig. 20: HS20-44 tractor suspension force, average road, 75 mph",
+              lambda s: road_case("HS20_44", 75 * MPH, "average", 1, s), "axle[2]", "suspension"),
+    "fig21": ("Fig. 21: HS20-44 tractor tire force, average road, 75 mph",
+              lambda s: road_case("HS20_44", 75 * MPH, "average", 1, s), "axle[2]", "tire"),
+}
+IMPACT_FIGURES = {5: 22, 6: 23, 7: 24, 8: 25, 9: 26, 10: 27, 11: 28, 12: 29, 13: 30, 14: 31}
+
+
+def _plt():
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        return plt
+    except ImportError:
+        return None
+
+
+def history_figures(out: Path, setting: str, plt) -> list[tuple[str, str]]:
+    from .cases import run_case
+    made = []
+    for name, (title, factory, axle, q) in FIGURE_CASES.items():
+        case = factory(setting)
+        res = run_case(case, keep_history=True)
+        j = int(axle[5:-1])
+        left, right = res.history[f"wheel[{2 * j - 1}].{q}Force"], res.history[f"wheel[{2 * j}].{q}Force"]
+        fig, ax = plt.subplots(figsize=(7, 3.2))
+        ax.plot(res.history.t, left / KIP, lw=0.9, label="left wheel line")
+        ax.plot(res.history.t, right / KIP, lw=0.9, label="right wheel line")
+        ax.axhline(res.axle_static[q][j - 1] / KIP, color="k", lw=0.6, ls=":", label="static")
+        ax.set_xlabel("simulation time (s)")
+        ax.set_ylabel(f"{q} force (kips)")
+        ax.set_title(title, fontsize=9)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / f"{name}.png", dpi=110)
+        plt.close(fig)
+        made.append((name, title))
+    return made
+
+
+def profile_figures(out: Path, plt) -> list[tuple[str, str]]:
+    import roadgen
+    made = []
+    for k, cls in enumerate(ROAD_CLASSES):
+        profiles = [roadgen.make_profile("psd", preset=cls, seed=s, method="filter") for s in range(1, 6)]
+        x = profiles[0].x
+        fig, ax = plt.subplots(figsize=(7, 3))
+        for track in ("left", "right"):
+            mean = np.mean([getattr(p, f"z_{track}") for p in profiles], axis=0)
+            ax.plot(x, mean * 1000, lw=0.8, label=f"{track} line, mean of 5")
+        ax.set_xlabel("distance (m)")
+        ax.set_ylabel("elevation (mm)")
+        title = f"Fig. {14 + k}: {cls.replace('_', ' ')} road, average of five simulations"
+        ax.set_title(title, fontsize=9)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / f"fig{14 + k}.png", dpi=110)
+        plt.close(fig)
+        made.append((f"fig{14 + k}", title))
+    return made
+
+
+def impact_figures(out: Path, tables: dict, plt) -> list[tuple[str, str]]:
+    made = []
+    for n, fig_no in IMPACT_FIGURES.items():
+        rows = tables[n]
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+        for k, cls in enumerate(ROAD_CLASSES):
+            sel = [r for r in rows if r.key["road"] == cls]
+            v = np.array([r.key["speed_mph"] for r in sel])
+            ours = np.array([r.ours["impact_pct"] for r in sel])
+            lo = np.array([r.spread["impact_pct"][3] if "impact_pct" in r.spread else np.nan for r in sel])
+            hi = np.array([r.spread["impact_pct"][4] if "impact_pct" in r.spread else np.nan for r in sel])
+            paper = np.array([r.paper.get("impact_pct", np.nan) for r in sel])
+            line, = ax.plot(v, ours, "-o", ms=3, label=f"{cls} (this model)")
+            ax.fill_between(v, lo, hi, color=line.get_color(), alpha=0.15)
+            ax.plot(v, paper, "--x", ms=4, color=line.get_color(), label=f"{cls} (paper)")
+        ax.set_xlabel("speed (mph)")
+        ax.set_ylabel("impact (%)")
+        title = f"Fig. {fig_no}: impact vs speed, {TABLES[n].title} (band: 5-95 % of seeds)"
+        ax.set_title(title, fontsize=8)
+        ax.legend(fontsize=6, ncol=2)
+        fig.tight_layout()
+        fig.savefig(out / f"fig{fig_no}.png", dpi=110)
+        plt.close(fig)
+        made.append((f"fig{fig_no}", title))
+    rows = tables[15]
+    for fig_no, col, label in ((32, "susp_impact_pct", "suspension"), (33, "tire_impact_pct", "tire")):
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        for axle in ("steer", "tractor", "trailer"):
+            sel = [r for r in rows if r.key["axle"] == axle]
+            L2 = [r.key["L2_ft"] for r in sel]
+            line, = ax.plot(L2, [r.ours[col] for r in sel], "-o", ms=3, label=f"{axle} (this model)")
+            ax.plot(L2, [r.paper.get(col, np.nan) for r in sel], "--x", color=line.get_color(),
+                    label=f"{axle} (paper)")
+        ax.set_xlabel("L2, drive to trailer axle (ft)")
+        ax.set_ylabel(f"{label} impact (%)")
+        title = f"Fig. {fig_no}: {label} impact vs L2, 55 mph, good road"
+        ax.set_title(title, fontsize=9)
+        ax.legend(fontsize=6, ncol=2)
+        fig.tight_layout()
+        fig.savefig(out / f"fig{fig_no}.png", dpi=110)
+        plt.close(fig)
+        made.append((f"fig{fig_no}", title))
+    return made
+
+
+def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None,
+                 figures: bool = True) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    numbers = list(range(1, 16))
+    tables = build_tables(numbers, setting, seeds, workers, progress=None)
+    t_tables = time.perf_counter() - t0
+    plt = _plt() if figures else None
+    figs = []
+    if plt is not None:
+        figs += history_figures(out, setting, plt)
+        figs += profile_figures(out, plt)
+        figs += impact_figures(out, tables, plt)
+    md = ["# The paper's studies recomputed",
+          "",
+          f"Wang, Shahawy & Huang (1993), Tables 1-15, with the H20-44 / HS20-44 and road FMUs of this "
+          f"project. Integration setting `{setting}`: {SETTINGS[setting]} (communication step dt, truck "
+          f"RK4 step solverStep). Road cases: mean of {seeds} road realizations (seeds 1-{seeds}); "
+          "impact = (max / static - 1) x 100 % per axle, larger wheel line. Step-bump runs end 1 s "
+          "after the last axle has left the bump; road runs are the paper's 800 ft.",
+          "",
+          f"Computed in {t_tables:.1f} s on {platform.machine()} ({platform.system()}).",
+          "",
+          "## Agreement with the paper (impact points, ours minus paper)", "",
+          "| table | column | mean abs diff | max abs diff | cells |", "|---|---|---|---|---|"]
+    for n in numbers:
+        for c, d in differences(n, tables[n]).items():
+            ok = ~np.isnan(d)
+            md.append(f"| {n} | {c} | {np.mean(np.abs(d[ok])):.2f} | {np.max(np.abs(d[ok])):.2f} | {ok.sum()} |")
+    md.append("")
+    if figures and plt is None:
+        md += ["Figures were not made: matplotlib is not installed (pip install -e '.[plot]').", ""]
+    fig_md = {name: f"![{title}]({name}.png)" for name, title in figs}
+    md += ["## Force histories", ""] + [fig_md[f] for f in ("fig06", "fig07", "fig08", "fig09")
+                                        if f in fig_md] + [""]
+    md += ["## Road profiles", ""] + [fig_md[f"fig{k}"] for k in range(14, 18) if f"fig{k}" in fig_md] + [""]
+    md += [fig_md[f"fig{k}"] for k in range(18, 22) if f"fig{k}" in fig_md] + [""]
+    md += ["## Tables", ""]
+    for n in numbers:
+        md.append(format_table(n, tables[n], "markdown"))
+        if n in IMPACT_FIGURES and f"fig{IMPACT_FIGURES[n]}" in fig_md:
+            md += [fig_md[f"fig{IMPACT_FIGURES[n]}"], ""]
+        (out / f"table{n:02d}.csv").write_text(format_table(n, tables[n], "csv"))
+    md += [fig_md[f] for f in ("fig32", "fig33") if f in fig_md]
+    (out / "report.md").write_text("\n".join(md) + "\n")
+    return out / "report.md"
+
+
+__all__ = ["write_report", "impact_columns", "run_cases"]

@@ -1,0 +1,144 @@
+"""The harness: the paper's tables, the coupled run against a monolithic reference, batches
+with any worker count, the command line's handling of bad input."""
+from __future__ import annotations
+
+import filecmp
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import roadgen
+from harness.batch import run_cases
+from harness.cases import MPH, bump_case, road_case, run_case
+from harness.paper import TABLE_DIR, TABLES, build_tables, differences, format_table
+from reference.truck_reference import TruckReference
+
+SHARED_TABLES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "tables"
+
+
+def test_paper_table_copies_are_identical_to_the_reference():
+    if not SHARED_TABLES.is_dir():
+        pytest.skip(f"{SHARED_TABLES} is not beside this checkout")
+    for spec in TABLES.values():
+        assert filecmp.cmp(TABLE_DIR / spec.file, SHARED_TABLES / spec.file, shallow=False), spec.file
+
+
+@pytest.fixture(scope="module")
+def bump_tables(fmus):
+    return build_tables([1, 2, 3, 4], "paper", workers=2, progress=False)
+
+
+def test_bump_tables_have_every_paper_row(bump_tables):
+    from harness.paper import paper_rows
+    for n, rows in bump_tables.items():
+        assert len(rows) == len(paper_rows(n))
+        for r in rows:
+            for c in ("undamped_impact_pct", "damped_impact_pct"):
+                assert np.isfinite(r.ours[c])
+        text = format_table(n, rows, "markdown")
+        assert f"Table {n}" in text and "mean |diff|" in text
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_tire_impacts_of_the_bump_tables_follow_the_physics(bump_tables, n):
+    """Until the calibration (issue 5) sets tighter tolerances: tire impacts within
+    10 points of the paper's on average, and in most cells."""
+    for col, d in differences(n, bump_tables[n]).items():
+        d = d[~np.isnan(d)]
+        print(f"\nTable {n} {col}: mean |diff| {np.mean(np.abs(d)):.2f}, "
+              f"{np.mean(np.abs(d) <= 10) * 100:.0f} % of cells within 10 points")
+        assert np.mean(np.abs(d)) < 10
+        assert np.mean(np.abs(d) <= 10) >= 0.85
+
+
+def test_road_table_is_produced_with_spread(fmus):
+    tables = build_tables([13], "paper", seeds=2, workers=2, progress=False)
+    rows = tables[13]
+    assert len(rows) == 28
+    na = [r for r in rows if np.isnan(r.paper["impact_pct"])]
+    assert len(na) == 1 and na[0].key["speed_mph"] == 75 and na[0].key["road"] == "poor"
+    for r in rows:
+        assert r.spread["impact_pct"][0] >= 0 and r.ours["impact_pct"] > 0
+
+
+def test_batches_give_identical_numbers_with_1_and_2_workers(fmus):
+    cases = [road_case("HS20_44", v * MPH, cls, seed) for v in (35, 65)
+             for cls in ("good", "poor") for seed in (1, 2)] + [bump_case("H20_44", 30 * MPH, 0.0)]
+    one = run_cases(cases, workers=1, progress=False)
+    two = run_cases(cases, workers=2, progress=False)
+    for a, b in zip(one, two):
+        for q in ("tire", "suspension"):
+            assert np.array_equal(a.wheel_max[q], b.wheel_max[q])
+
+
+def test_coupled_run_agrees_with_a_monolithic_reference(fmus):
+    """HS20-44, 55 mph, PSD road (good), friction and damping on: the truck FMU + road FMU
+    at a fixed communication step against the reference equations integrated by scipy with
+    the road evaluated exactly; peak forces (over the same instants) within 1 % at the
+    paper's 5 ms step, and converging as the step shrinks (the road rate passed to the truck
+    is the secant over each step, harness.master)."""
+    speed, seed, t_end = 55 * MPH, 3, 1.5
+    ref = TruckReference("HS20_44")
+    offsets = ref.wheel_offsets()
+    start = -offsets.min()
+    profile = roadgen.make_profile("psd", preset="good", seed=seed, method="filter")
+    tracks = ["left" if w % 2 == 0 else "right" for w in range(ref.n_wheels)]
+
+    def z_fn(t):
+        return np.array([profile.evaluate(start + offsets[w] + speed * t, tracks[w])[0]
+                         for w in range(ref.n_wheels)])
+
+    def dz_fn(t):
+        return np.array([profile.evaluate(start + offsets[w] + speed * t, tracks[w])[1] * speed
+                         for w in range(ref.n_wheels)])
+
+    t_out = np.arange(0, t_end + 1e-9, 0.00125)
+    mono = ref.simulate(t_end, z_fn, dz_fn, t_out, rtol=1e-7, atol=1e-9, max_step=5e-4)
+    errors = []
+    for every, dt in ((4, 0.005), (2, 0.0025), (1, 0.00125)):
+        # peaks of both over the same instants: the communication points of this step
+        ref_peaks = np.concatenate([mono["tire"][::every].max(axis=0),
+                                    mono["suspension"][::every].max(axis=0)])
+        c = road_case("HS20_44", speed, "good", seed, "converged")
+        c = type(c)(c.truck, c.speed, c.road, c.params, t_end, dt, c.start_position)
+        res = run_case(c)
+        peaks = np.concatenate([res.wheel_max["tire"], res.wheel_max["suspension"]])
+        errors.append(np.max(np.abs(peaks / ref_peaks - 1)))
+    print("\nlargest peak difference coupled vs monolithic, dt = 5, 2.5, 1.25 ms:",
+          ", ".join(f"{e:.2e}" for e in errors))
+    assert errors[0] < 0.01
+    assert errors[2] < errors[1] < errors[0]
+
+
+def cli(*args):
+    return subprocess.run([sys.executable, "-m", "harness.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["run", "--truck", "H21"], "invalid choice"),
+    (["run", "--road-class", "bumpy", "--mph", "55"], "unknown road class"),
+    (["run", "--mph", "-5"], "--mph must be > 0"),
+    (["run", "--mph", "55", "--dt", "0"], "--dt must be > 0"),
+    (["run", "--mph", "55", "--road", "table", "--profile", "/nonexistent.csv"], "profile file not found"),
+    (["run", "--mph", "55", "--set", "body.mass=-1", "--truck", "H20_44"], "body.mass"),
+    (["run", "--mph", "55", "--set", "noSuchParameter=1"], "noSuchParameter"),
+    (["table", "16"], "table must be 1-15"),
+])
+def test_command_line_bad_input_is_one_clear_line(fmus, args, needle):
+    res = cli(*args)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert needle in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_command_line_run_writes_histories(fmus, tmp_path):
+    out = tmp_path / "h.csv"
+    res = cli("run", "--truck", "H20_44", "--road", "bump", "--mph", "35", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    assert "impact" in res.stdout
+    data = np.genfromtxt(out, delimiter=",", names=True)
+    assert len(data) > 100 and "wheel1tireForce" in data.dtype.names
