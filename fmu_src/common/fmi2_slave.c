@@ -618,9 +618,14 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     uint32_t n;
     uint64_t sum;
     size_t head = sizeof MAGIC + sizeof MODEL_GUID + sizeof n;
-    if (size < head + sizeof(SlaveData) + sizeof sum || memcmp(in, MAGIC, sizeof MAGIC) != 0 ||
+    if (size < sizeof MAGIC + sizeof MODEL_GUID || memcmp(in, MAGIC, sizeof MAGIC) != 0 ||
         memcmp(in + sizeof MAGIC, MODEL_GUID, sizeof MODEL_GUID) != 0) {
         LOG_ERROR(s, "fmi2DeSerializeFMUstate: not a serialized state of this FMU build");
+        return fmi2Error;
+    }
+    if (size < head + sizeof(SlaveData) + sizeof sum) {
+        LOG_ERROR(s, "fmi2DeSerializeFMUstate: serialized state is truncated (%zu bytes, at least "
+                  "%zu expected)", size, head + sizeof(SlaveData) + sizeof sum);
         return fmi2Error;
     }
     memcpy(&n, in + sizeof MAGIC + sizeof MODEL_GUID, sizeof n);
