@@ -45,15 +45,22 @@ def default_workers() -> int:
 
 
 def run_cases(cases: list[Case], workers: int | None = None, progress: bool | None = None,
-              label: str = "runs") -> list[CaseResult]:
-    """Run every case (duplicates once) and return the results in the order given."""
+              label: str = "runs", executor: ProcessPoolExecutor | None = None) -> list[CaseResult]:
+    """Run every case (duplicates once) and return the results in the order given.
+
+    ``executor``: a process pool to reuse across calls (else one is made for this call)."""
     unique = list(dict.fromkeys(cases))
     workers = default_workers() if workers is None else workers
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     bar = Progress(len(unique), label, enabled=progress)
     results: dict[Case, CaseResult] = {}
-    if workers == 1 or len(unique) == 1:
+    if executor is not None:
+        chunk = max(1, len(unique) // (executor._max_workers * 4))
+        for c, r in zip(unique, executor.map(run_case, unique, chunksize=chunk)):
+            results[c] = r
+            bar.update()
+    elif workers == 1 or len(unique) == 1:
         for c in unique:
             results[c] = run_case(c)
             bar.update()

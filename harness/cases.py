@@ -8,7 +8,9 @@ FMU and the road FMU and returns a :class:`CaseResult`. Definitions used everywh
   axle it is the larger of its two wheel lines (the paper's forces are per wheel line).
 * ``Imp = (R_d / R_s - 1) * 100 %``.
 * Step-bump runs: the bump starts ``BUMP_AHEAD`` ahead of the front wheel at t = 0; the run
-  (and the maximum) ends ``BUMP_SETTLE`` after the last axle has left the bump.
+  (and the maximum) ends ``BUMP_SETTLE`` after the last axle has left the bump. The road is
+  held over each communication step (a step edge is met at the first communication point
+  after the wheel reaches it).
 * Road runs: the paper's 800 ft; the truck starts with its last axle at the start of the
   profile (fully on it) and the maximum is taken over the whole run.
 """
@@ -49,6 +51,7 @@ class Case:
     t_end: float = 10.0
     dt: float = 0.005
     start_position: float = 0.0
+    road_rate: str = "secant"          # master.run(rate=...): "slope" holds a step bump's edge
 
     @property
     def road_params(self) -> dict:
@@ -77,9 +80,10 @@ QUANTITIES = ("tire", "suspension")
 
 
 def make_case(truck: str, speed: float, road: dict, params: dict | None = None,
-              t_end: float | None = None, dt: float = 0.005, start_position: float = 0.0) -> Case:
+              t_end: float | None = None, dt: float = 0.005, start_position: float = 0.0,
+              road_rate: str = "secant") -> Case:
     return Case(truck, float(speed), tuple(sorted(road.items())), tuple(sorted((params or {}).items())),
-                float(t_end if t_end is not None else 10.0), float(dt), float(start_position))
+                float(t_end if t_end is not None else 10.0), float(dt), float(start_position), road_rate)
 
 
 def wheel_offsets(truck: str, params: dict | None = None) -> np.ndarray:
@@ -98,7 +102,9 @@ def bump_case(truck: str, speed: float, damping: float, setting: str = "paper",
     t_end = (BUMP_AHEAD + BUMP_LENGTH + length_of_truck) / speed + BUMP_SETTLE
     road = {"kind": "stepBump", "bumpHeight": BUMP_HEIGHT[truck] if height is None else height,
             "bumpLength": BUMP_LENGTH, "bumpPosition": BUMP_AHEAD}
-    return make_case(truck, speed, road, p, t_end, s["dt"], 0.0)
+    # a step has no rate: its edge is held, so the road jumps at the first communication
+    # point after the wheel reaches it (a secant would ramp it over the step before the edge)
+    return make_case(truck, speed, road, p, t_end, s["dt"], 0.0, road_rate="slope")
 
 
 def road_case(truck: str, speed: float, road_class: str, seed: int, setting: str = "paper",
@@ -121,7 +127,7 @@ def run_case(case: Case, keep_history: bool = False, outputs: list[str] | None =
         with FMUInstance(fmu_path(case.truck), "truck", params) as truck:
             nw = wheel_count(truck)
             res = run(case.truck, road, Speed(case.speed), case.t_end, case.dt,
-                      outputs=outputs, truck_instance=truck)
+                      outputs=outputs, truck_instance=truck, rate=case.road_rate)
     finally:
         road.terminate()
     wheel_max, wheel_static, axle_max, axle_static = {}, {}, {}, {}

@@ -107,7 +107,8 @@ def cmd_run(a) -> int:
     if a.road == "bump":
         c = bump_case(a.truck, speed, truck_params.get("dampingRatio", 0.1), a.setting, truck_params,
                       height=a.bump_height)
-        c = make_case(a.truck, speed, {**c.road_params, **road_params}, c.truck_params, c.t_end, dt, 0.0)
+        c = make_case(a.truck, speed, {**c.road_params, **road_params}, c.truck_params, c.t_end, dt, 0.0,
+                      road_rate="slope")
     elif a.road == "psd":
         if a.road_class not in ROAD_CLASSES and len(a.road_class) != 1:
             raise UserError(f"unknown road class {a.road_class!r}; expected one of "

@@ -153,11 +153,15 @@ def assemble(n: int, cases, results) -> list[Row]:
     return rows
 
 
-def build_tables(numbers, setting="paper", seeds=5, workers=None, progress=None, params=None):
-    """Run every case the tables need (shared cases once) and assemble them."""
+def build_tables(numbers, setting="paper", seeds=5, workers=None, progress=None, params=None,
+                 executor=None):
+    """Run every case the tables need (shared cases once) and assemble them.
+
+    ``params``: truck parameter overrides for every case (e.g. a calibration trial)."""
     per_table = table_cases(numbers, setting, seeds, params)
     flat = [c for n in numbers for (_, _, c) in per_table[n]]
-    results = run_cases(flat, workers=workers, progress=progress, label="paper runs")
+    results = run_cases(flat, workers=workers, progress=progress, label="paper runs",
+                        executor=executor)
     out, i = {}, 0
     for n in numbers:
         m = len(per_table[n])
