@@ -1,6 +1,7 @@
 """Shared fixtures: the FMUs are built once per test session with build_fmu.py."""
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -20,11 +21,25 @@ PAPER_STATICS = {
 }
 
 
+# ---- another build of the FMUs (docs/reliability.md) -------------------------------------
+# TRUCK_IMPACT_FMU_DIR=build/fmus-sanitize runs the FMU tests against the ASan/UBSan build
+# (tests/test_sanitizers.py does, with the sanitizer runtime preloaded). The `fmus` fixture
+# builds into that folder, and the harness's master.run (which reads harness.FMU_DIR) is
+# pointed at it too.
+FMU_DIR = Path(os.environ.get("TRUCK_IMPACT_FMU_DIR") or ROOT / "build" / "fmus").resolve()
+SANITIZE_BUILD = FMU_DIR.name == "fmus-sanitize"
+if FMU_DIR != (ROOT / "build" / "fmus").resolve():
+    import harness
+    import harness.master
+    harness.FMU_DIR = harness.master.FMU_DIR = FMU_DIR
+# ---------------------------------------------------------------------------------------------
+
+
 @pytest.fixture(scope="session")
 def fmus() -> dict[str, Path]:
     import build_fmu
-    build_fmu.main([])
-    out = {m: ROOT / "build" / "fmus" / f"{m}.fmu" for m in build_fmu.discover()}
+    build_fmu.main(["--sanitize"] if SANITIZE_BUILD else [])
+    out = {m: FMU_DIR / f"{m}.fmu" for m in build_fmu.discover()}
     for p in out.values():
         assert p.exists(), p
     return out
