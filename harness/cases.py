@@ -108,13 +108,18 @@ def bump_case(truck: str, speed: float, damping: float, setting: str = "paper",
 
 
 def road_case(truck: str, speed: float, road_class: str, seed: int, setting: str = "paper",
-              params: dict | None = None, method: str = "filter") -> Case:
+              params: dict | None = None, method: str = "filter", roughness_scale: float = 1.0) -> Case:
+    """A road run; ``roughness_scale`` multiplies the class's roughness coefficient A
+    (a sensitivity study; 1 is the paper's A)."""
     if road_class not in ROAD_CLASSES:
         raise ValueError(f"unknown road class {road_class!r}; expected one of {', '.join(ROAD_CLASSES)}")
     s = SETTINGS[setting]
     p = {"dampingRatio": 0.1, "solverStep": s["solverStep"], **(params or {})}
     start = -wheel_offsets(truck, p).min()  # last axle at the start of the profile
     road = {"kind": "psd", "roadClass": road_class, "seed": int(seed), "method": method}
+    if roughness_scale != 1.0:
+        import roadgen
+        road.update(roadClass="", roughness=roadgen.roughness_from_preset(road_class) * roughness_scale)
     return make_case(truck, speed, road, p, PAPER_RUN_LENGTH / speed, s["dt"], start)
 
 

@@ -176,7 +176,8 @@ def cmd_paper(a) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.partial-"))
     try:
-        write_report(tmp, setting=a.setting, seeds=a.seeds, workers=a.workers, figures=not a.no_figures)
+        write_report(tmp, setting=a.setting, seeds=a.seeds, workers=a.workers, figures=not a.no_figures,
+                     band_seeds=a.band_seeds, sensitivity=not a.no_sensitivity)
         out.mkdir(exist_ok=True)
         for p in tmp.iterdir():
             dst = out / p.name
@@ -226,7 +227,11 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("paper", help="every table and figure of the paper into DIR with report.md")
     p.add_argument("--out", required=True)
-    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--seeds", type=int, default=5, help="road realizations averaged per case (paper: 5)")
+    p.add_argument("--band-seeds", type=int, default=20,
+                   help="realizations for the validation band (5-95 %%)")
+    p.add_argument("--no-sensitivity", action="store_true",
+                   help="skip the road-roughness sensitivity study of the validation section")
     p.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--no-figures", action="store_true")
@@ -237,7 +242,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     ap = parser()
     a = ap.parse_args(argv)
-    for name in ("seeds", "workers"):
+    for name in ("seeds", "workers", "band_seeds"):
         v = getattr(a, name, None)
         if v is not None and v < 1:
             ap.error(f"--{name} must be >= 1, got {v}")

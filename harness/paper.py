@@ -71,10 +71,12 @@ class Row:
     paper: dict         # column -> value
 
 
-def _cases_for(spec: TableSpec, setting: str, seeds: int, params: dict | None):
+def _cases_for(spec: TableSpec, setting: str, seeds: int, params: dict | None,
+               roughness_scale: float = 1.0):
     """[(row key, column prefix, case)] for a table."""
     out = []
     p = params or {}
+    rs = roughness_scale
     for prow in paper_rows(spec.number):
         axle = prow["axle"]
         if spec.kind == "bump":
@@ -86,18 +88,20 @@ def _cases_for(spec: TableSpec, setting: str, seeds: int, params: dict | None):
             mph, road = float(prow["speed_mph"]), prow["road"]
             key = {"axle": axle, "speed_mph": mph, "road": road}
             for seed in range(1, seeds + 1):
-                out.append((key, "", road_case(spec.truck, mph * MPH, road, seed, setting, p)))
+                out.append((key, "", road_case(spec.truck, mph * MPH, road, seed, setting, p,
+                                               roughness_scale=rs)))
         else:
             L2 = float(prow["L2_ft"])
             key = {"axle": axle, "L2_ft": L2}
             for seed in range(1, seeds + 1):
                 out.append((key, "", road_case(spec.truck, 55 * MPH, "good", seed, setting,
-                                                {**p, "trailerAxleDistance": L2 * FT})))
+                                                {**p, "trailerAxleDistance": L2 * FT},
+                                                roughness_scale=rs)))
     return out
 
 
-def table_cases(numbers, setting="paper", seeds=5, params=None):
-    return {n: _cases_for(TABLES[n], setting, seeds, params) for n in numbers}
+def table_cases(numbers, setting="paper", seeds=5, params=None, roughness_scale=1.0):
+    return {n: _cases_for(TABLES[n], setting, seeds, params, roughness_scale) for n in numbers}
 
 
 def _paper_lookup(spec):
@@ -120,8 +124,12 @@ def _paper_lookup(spec):
     return out
 
 
-def assemble(n: int, cases, results) -> list[Row]:
-    """Rows of Table n from its cases and their results (same order)."""
+def assemble(n: int, cases, results, mean_seeds: int | None = None) -> list[Row]:
+    """Rows of Table n from its cases and their results (same order).
+
+    Road cases: the value is the mean over the first ``mean_seeds`` realizations (all if
+    None; the paper averaged five), the spread (std, min, max, 5 and 95 % quantiles) is over
+    all of them."""
     spec = TABLES[n]
     axes = AXLES[spec.truck]
     paper = _paper_lookup(spec)
@@ -143,9 +151,10 @@ def assemble(n: int, cases, results) -> list[Row]:
             mx = np.array(v["max"])
             imp = (mx / v["static"] - 1) * 100
             pre = f"{col}_" if col else ""
+            m = len(mx) if mean_seeds is None else min(mean_seeds, len(mx))
             ours[f"{pre}static_kips"] = v["static"]
-            ours[f"{pre}max_kips"] = float(mx.mean())
-            ours[f"{pre}impact_pct"] = float(imp.mean())
+            ours[f"{pre}max_kips"] = float(mx[:m].mean())
+            ours[f"{pre}impact_pct"] = float(imp[:m].mean())
             if len(imp) > 1:
                 spread[f"{pre}impact_pct"] = (float(imp.std(ddof=1)), float(imp.min()), float(imp.max()),
                                               float(np.percentile(imp, 5)), float(np.percentile(imp, 95)))
@@ -154,18 +163,19 @@ def assemble(n: int, cases, results) -> list[Row]:
 
 
 def build_tables(numbers, setting="paper", seeds=5, workers=None, progress=None, params=None,
-                 executor=None):
+                 executor=None, mean_seeds=None, roughness_scale=1.0):
     """Run every case the tables need (shared cases once) and assemble them.
 
-    ``params``: truck parameter overrides for every case (e.g. a calibration trial)."""
-    per_table = table_cases(numbers, setting, seeds, params)
+    ``params``: truck parameter overrides for every case (e.g. a calibration trial);
+    ``seeds`` road realizations per case, of which the first ``mean_seeds`` give the value."""
+    per_table = table_cases(numbers, setting, seeds, params, roughness_scale)
     flat = [c for n in numbers for (_, _, c) in per_table[n]]
     results = run_cases(flat, workers=workers, progress=progress, label="paper runs",
                         executor=executor)
     out, i = {}, 0
     for n in numbers:
         m = len(per_table[n])
-        out[n] = assemble(n, per_table[n], results[i:i + m])
+        out[n] = assemble(n, per_table[n], results[i:i + m], mean_seeds)
         i += m
     return out
 

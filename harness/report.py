@@ -137,13 +137,28 @@ def impact_figures(out: Path, tables: dict, plt) -> list[tuple[str, str]]:
     return made
 
 
+def sensitivity_study(setting, seeds, workers, scales=(0.5, 0.2)) -> dict:
+    out = {}
+    for scale in scales:
+        t = build_tables(list(range(5, 16)), setting, seeds, workers, progress=None,
+                         roughness_scale=scale)
+        out[scale] = [float(np.nanmean(np.abs(list(differences(n, t[n]).values())[-1])))
+                      for n in range(5, 16)]
+    return out
+
+
 def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None,
-                 figures: bool = True) -> Path:
+                 figures: bool = True, band_seeds: int = 20, sensitivity: bool = True) -> Path:
+    """Tables (mean over ``seeds`` realizations, the paper's five), the validation band over
+    ``band_seeds`` realizations, figures, and report.md."""
+    from .validation import validation_markdown
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     numbers = list(range(1, 16))
-    tables = build_tables(numbers, setting, seeds, workers, progress=None)
+    tables = build_tables(numbers, setting, max(seeds, band_seeds), workers, progress=None,
+                          mean_seeds=seeds)
     t_tables = time.perf_counter() - t0
+    sens = sensitivity_study(setting, seeds, workers) if sensitivity else None
     plt = _plt() if figures else None
     figs = []
     if plt is not None:
@@ -154,7 +169,8 @@ def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None
           "",
           f"Wang, Shahawy & Huang (1993), Tables 1-15, with the H20-44 / HS20-44 and road FMUs of this "
           f"project. Integration setting `{setting}`: {SETTINGS[setting]} (communication step dt, truck "
-          f"RK4 step solverStep). Road cases: mean of {seeds} road realizations (seeds 1-{seeds}); "
+          f"RK4 step solverStep). Road cases: mean of {seeds} road realizations (seeds 1-{seeds}), "
+          f"spread over {max(seeds, band_seeds)}; "
           "impact = (max / static - 1) x 100 % per axle, larger wheel line. Step-bump runs end 1 s "
           "after the last axle has left the bump; road runs are the paper's 800 ft.",
           "",
@@ -167,6 +183,7 @@ def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None
             ok = ~np.isnan(d)
             md.append(f"| {n} | {c} | {np.mean(np.abs(d[ok])):.2f} | {np.max(np.abs(d[ok])):.2f} | {ok.sum()} |")
     md.append("")
+    md += validation_markdown(tables, seeds, max(seeds, band_seeds), sens)
     if figures and plt is None:
         md += ["Figures were not made: matplotlib is not installed (pip install -e '.[plot]').", ""]
     fig_md = {name: f"![{title}]({name}.png)" for name, title in figs}
