@@ -140,13 +140,20 @@ def _start(el: ET.Element, type_: str):
     return s
 
 
-def describe(fmu_path: Path, work: Path) -> Fmu:
-    """Extract an FMU into ``work`` and read what the fuzzer needs from its description."""
+def extract(fmu_path: Path, work: Path) -> Path:
+    """Unzip an FMU into ``work/<name>`` (replacing an older copy), with a resources folder."""
     unzip = work / fmu_path.stem
     if unzip.exists():
         shutil.rmtree(unzip)
     with zipfile.ZipFile(fmu_path) as z:
         z.extractall(unzip)
+    (unzip / "resources").mkdir(exist_ok=True)
+    return unzip
+
+
+def describe(fmu_path: Path, work: Path) -> Fmu:
+    """Extract an FMU into ``work`` and read what the fuzzer needs from its description."""
+    unzip = extract(fmu_path, work)
     root = ET.parse(unzip / "modelDescription.xml").getroot()
     cs = root.find("CoSimulation")
     if cs is None:
@@ -161,7 +168,6 @@ def describe(fmu_path: Path, work: Path) -> Fmu:
                              _start(t, type_), sv.get("description", ""),
                              float(t.get("min")) if t.get("min") is not None else None))
     res = unzip / "resources"
-    res.mkdir(exist_ok=True)
     return Fmu(fmu_path.stem, str(fmu_path), str(unzip),
                str(unzip / "binaries" / "linux64" / f"{ident}.so"), root.get("guid"),
                res.as_uri() + "/", variables, hostile_files(work, unzip))
