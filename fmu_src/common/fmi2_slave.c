@@ -511,6 +511,21 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     return fmi2OK;
 }
 
+/* The parameters of the instance and of a saved state are equal (value for value). */
+static int same_parameters(const Slave *s, const Snapshot *p) {
+    for (int vr = 0; vr < N_VARS; vr++) {
+        const VarInfo *v = &MODEL_VARS[vr];
+        if (v->causality != C_PARAMETER) continue;
+        int k = v->index;
+        if ((v->type == T_REAL && memcmp(&s->d.r[k], &p->d.r[k], sizeof(double)) != 0) ||
+            (v->type == T_INTEGER && s->d.i[k] != p->d.i[k]) ||
+            (v->type == T_BOOLEAN && s->d.b[k] != p->d.b[k]) ||
+            (v->type == T_STRING && (!s->s[k] || !p->s[k] || strcmp(s->s[k], p->s[k]) != 0)))
+            return 0;
+    }
+    return 1;
+}
+
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     Slave *s = c;
     if (!allowed(s, MASK_STATE_SAVE, "fmi2SetFMUstate")) return fmi2Error;
@@ -519,13 +534,17 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
         return fmi2Error;
     }
     Snapshot *p = FMUstate;
+    /* A state saved after initialization needs the derived resources (e.g. a road profile)
+     * built from its own parameters. Those in memory were built from the instance's current
+     * parameters if it is initialized; they serve only a state with the same parameters (a
+     * state saved before an fmi2Reset and a change of parameters does not). */
+    int keep = s->resources_ready && s->d.initialized && same_parameters(s, p);
     if (!copy_strings(s->s, p->s)) {
         LOG_ERROR(s, "fmi2SetFMUstate: out of memory");
         return fmi2Error;
     }
     s->d = p->d;
-    /* a state saved after initialization needs the derived resources (e.g. a loaded table) */
-    if (s->d.initialized && !s->resources_ready) {
+    if (s->d.initialized && !keep) {
         s->d.initialized = 0;
         if (initialize(s) > fmi2Warning) return fail(s);
         s->d = p->d;
