@@ -319,3 +319,35 @@ def test_unknown_string_values_fail_initialization_naming_the_parameter(describe
                 assert st == OK and math.isfinite(x)
         finally:
             p.free()
+
+
+def test_a_state_restored_after_a_reset_uses_its_own_parameters(described):
+    """Save a state, fmi2Reset, initialize on other parameters, restore the old state: the
+    outputs are those of the old state's parameters (the road profile is rebuilt for them)."""
+    if "RoadProfile" not in described[0]:
+        pytest.skip("no RoadProfile FMU")
+    p = Probe(described[0]["RoadProfile"])
+    seed, x, z = p.by_name["seed"], p.by_name["wheel[1].x"], p.by_name["wheel[1].z"]
+
+    def init(value):
+        assert p("fmi2EnterInitializationMode")[0] == OK
+        assert p("fmi2SetInteger", p.vrs(seed), 1, (c_int * 1)(value))[0] == OK
+        assert p("fmi2ExitInitializationMode")[0] == OK
+
+    def z_at(pos):
+        assert p.set_real(x, pos)[0] == OK
+        return p.get_real(z)[2]
+    p.c = p.instantiate()
+    try:
+        init(1)
+        first = z_at(5.0)
+        state = c_void_p()
+        assert p("fmi2GetFMUstate", ctypes.byref(state))[0] == OK
+        assert p("fmi2Reset")[0] == OK
+        init(2)
+        assert z_at(5.0) != first
+        assert p("fmi2SetFMUstate", state)[0] == OK
+        assert z_at(5.0) == first
+        p("fmi2FreeFMUstate", ctypes.byref(state))
+    finally:
+        p.free()
