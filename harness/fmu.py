@@ -73,6 +73,7 @@ class FMUInstance:
         self._callbacks.stepFinished = fmi2StepFinishedTYPE()
         addLoggerProxy(ctypes.byref(self._callbacks))  # formats printf-style messages natively
         self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
+        self._do_step = self._fmu._functions["fmi2DoStep"]
         self.time = 0.0
         self._alive = True
         if params:
@@ -81,6 +82,10 @@ class FMUInstance:
     # ---- logging and errors --------------------------------------------------------
     def _log(self, env, instance, status, category, message):
         self.messages.append(message.decode(errors="replace"))
+
+    def _raise(self, what, since=0):
+        log = "; ".join(self.messages[since:]) or "the FMU reported an error"
+        raise FMUError(f"{self.path.name}: {what}: {log}")
 
     def _call(self, what, fn, *args):
         n = len(self.messages)
@@ -128,7 +133,10 @@ class FMUInstance:
         self._call("exit initialization", self._fmu.exitInitializationMode)
 
     def do_step(self, h: float):
-        self._call(f"doStep at t = {self.time:g}", self._fmu.doStep, self.time, h)
+        n = len(self.messages)
+        # the raw C function: fmpy's wrapper costs more than the step of a small model
+        if self._do_step(self._fmu.component, self.time, h, 1) > 1:
+            self._raise(f"doStep at t = {self.time:g}", n)
         self.time += h
 
     def get_state(self):
@@ -178,27 +186,27 @@ class RealPort:
         self._dbuf = (fmi2Real * self.n)()
         self.values = np.ctypeslib.as_array(self._buf) if self.n else np.zeros(0)
         self.derivatives = np.ctypeslib.as_array(self._dbuf) if self.n else np.zeros(0)
-        fmu = inst._fmu
-        self._get, self._set, self._setd, self._c = (fmu.fmi2GetReal, fmu.fmi2SetReal,
-                                                     fmu.fmi2SetRealInputDerivatives, fmu.component)
+        f = inst._fmu._functions
+        self._get, self._set, self._setd = (f["fmi2GetReal"], f["fmi2SetReal"],
+                                            f["fmi2SetRealInputDerivatives"])
+        self._c = inst._fmu.component
 
     def read(self) -> np.ndarray:
-        if self.n:
-            self.inst._call("getReal", self._get, self._c, self._vr, self.n, self._buf)
+        if self.n and self._get(self._c, self._vr, self.n, self._buf) > 1:
+            self.inst._raise(f"getReal of {', '.join(self.names[:3])}...")
         return self.values
 
     def write(self, values=None):
         if values is not None:
             self.values[:] = values
-        if self.n:
-            self.inst._call("setReal", self._set, self._c, self._vr, self.n, self._buf)
+        if self.n and self._set(self._c, self._vr, self.n, self._buf) > 1:
+            self.inst._raise(f"setReal of {', '.join(self.names[:3])}...")
 
     def write_derivatives(self, derivatives=None):
         if derivatives is not None:
             self.derivatives[:] = derivatives
-        if self.n:
-            self.inst._call("setRealInputDerivatives", self._setd, self._c, self._vr, self.n,
-                            self._order, self._dbuf)
+        if self.n and self._setd(self._c, self._vr, self.n, self._order, self._dbuf) > 1:
+            self.inst._raise(f"setRealInputDerivatives of {', '.join(self.names[:3])}...")
 
 
 class BoolPort:
@@ -207,10 +215,10 @@ class BoolPort:
         self._vr = (fmi2ValueReference * self.n)(*[inst.variable(n).valueReference for n in names])
         self._buf = (fmi2Boolean * self.n)()
         self.values = np.ctypeslib.as_array(self._buf) if self.n else np.zeros(0, dtype=np.int32)
-        self._get, self._c = inst._fmu.fmi2GetBoolean, inst._fmu.component
+        self._get, self._c = inst._fmu._functions["fmi2GetBoolean"], inst._fmu.component
 
     def read(self) -> np.ndarray:
-        if self.n:
-            self.inst._call("getBoolean", self._get, self._c, self._vr, self.n, self._buf)
+        if self.n and self._get(self._c, self._vr, self.n, self._buf) > 1:
+            self.inst._raise("getBoolean")
         return self.values
 
