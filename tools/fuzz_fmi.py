@@ -33,6 +33,9 @@ Findings counted (any of them makes the exit status 1):
   corrupt_state_accepted  a corrupted or truncated serialized state was deserialized
   bad_messages            a logged message with an unescaped '%' (the logger is printf-like)
   bad_returns             a Boolean read that is not 0/1, a NULL String, a wrong version
+  not_reproduced          a restored FMU state, stepped with the same inputs, gave other
+                          outputs than when it was saved (with random calls in between,
+                          resets and other parameters included)
   fuzzer_errors           an exception in this script (its own bug; the sequence is cut short)
 """
 from __future__ import annotations
@@ -64,7 +67,7 @@ ROOT = Path(__file__).resolve().parent.parent
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
 STATUS_NAMES = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 FINDINGS = ("crashes", "hangs", "nan_outputs", "inf_outputs", "unlogged_errors", "accepted_illegal",
-            "corrupt_state_accepted", "bad_messages", "bad_returns", "fuzzer_errors")
+            "corrupt_state_accepted", "bad_messages", "bad_returns", "not_reproduced", "fuzzer_errors")
 
 # FMI 2.0 co-simulation states: Instantiated, iNitialization mode, Step complete, Terminated,
 # Error. Where each function may be called (FMI 2.0.4, section 4.2.4, the states this FMU
@@ -520,7 +523,7 @@ class Sequence:
         "N": {"set": 4, "set_strings": 2, "get": 4, "exit_init": 6, "get_state": 1},
         "S": {"do_step": 30, "set": 10, "set_input_derivatives": 6, "get": 10, "get_state": 2,
               "set_state": 2, "serialize": 2, "deserialize": 2, "free_state": 1, "status": 1,
-              "terminate": 0.3, "reset": 0.3},
+              "replay": 2, "terminate": 0.3, "reset": 0.3},
         "T": {"get": 3, "reset": 3, "free_instance": 1, "get_state": 1},
         "E": {"set_state": 4, "reset": 4, "get": 2, "free_instance": 1},
     }
@@ -528,7 +531,7 @@ class Sequence:
         "do_step": 12, "set": 10, "get": 10, "set_input_derivatives": 3, "setup": 2,
         "enter_init": 3, "exit_init": 3, "terminate": 1.5, "reset": 1.5, "get_state": 3,
         "set_state": 3, "free_state": 2, "serialize": 3, "deserialize": 3, "status": 2,
-        "set_strings": 1, "debug_logging": 1, "unsupported": 1, "version": 0.3, "null_component": 0.5,
+        "set_strings": 1, "replay": 0.5, "debug_logging": 1, "unsupported": 1, "version": 0.3, "null_component": 0.5,
         "free_instance": 0.4, "second_instance": 0.3, "bad_instantiate": 0.5,
     }
 
@@ -1011,6 +1014,62 @@ class Sequence:
                 entry[1], entry[2] = set(ALL_STATES), None
             if not reuse:
                 self.handles.append(entry)
+
+    def step_and_read(self, inst, inputs, derivs, h):
+        """Set the Real inputs and derivatives, step, read every Real output; None if refused."""
+        ins = [v for v in self.by_type["Real"] if v.causality == "input"]
+        outs = [v for v in self.by_type["Real"] if v.causality in ("output", "calculatedParameter")]
+        vr_in = self.arena.array(c_uint, [v.vr for v in ins])
+        f = self.api.f
+        if ins and (f["fmi2SetReal"](inst.c, vr_in, len(ins), self.arena.array(c_double, inputs)) != OK or
+                    f["fmi2SetRealInputDerivatives"](inst.c, vr_in, len(ins),
+                                                     self.arena.array(c_int, [1] * len(ins)),
+                                                     self.arena.array(c_double, derivs)) != OK):
+            return None
+        self.calls += 2
+        self.stats.add("calls", 2)
+        if self.call(inst, "fmi2DoStep", inst.c, inst.time, h, 1, describe=f"replay, h={h}") != OK:
+            return None
+        inst.time += h
+        val = self.arena.empty(c_double, len(outs))
+        self.calls += 1
+        self.stats.add("calls")
+        if f["fmi2GetReal"](inst.c, self.arena.array(c_uint, [v.vr for v in outs]), len(outs), val) != OK:
+            return None
+        return [val[k] for k in range(len(outs))]
+
+    def op_replay(self, inst):
+        """Save, step with chosen inputs, do random things (resets and new parameters too),
+        restore, step with the same inputs: the outputs must be bit for bit the same."""
+        r = self.rng
+        if inst.states != {"S"} or inst.time is None:
+            return self.op_do_step(inst)
+        t0, h = inst.time, r.choice([1e-3, 5e-3, 0.01, 0.02])
+        ins = [v for v in self.by_type["Real"] if v.causality == "input"]
+        inputs = [self.real(v, 0.0) for v in ins]
+        derivs = [r.gauss(0, 0.3) for _ in ins]
+        entry = [c_void_p(None), {"S"}, t0]
+        if self.call(inst, "fmi2GetFMUstate", inst.c, ctypes.byref(entry[0]), describe="replay") != OK:
+            return
+        self.handles.append(entry)       # freed at the end, whatever happens in between
+        first = self.step_and_read(inst, inputs, derivs, h)
+        self.arena.free()
+        for _ in range(r.randint(1, 12)):
+            if not inst.c:
+                return
+            getattr(self, "op_" + self.choose(inst))(inst)
+            self.arena.free()
+        if not inst.c or first is None or entry not in self.handles:
+            return
+        if self.call(inst, "fmi2SetFMUstate", inst.c, entry[0], describe="replay") != OK:
+            return
+        inst.states, inst.time = {"S"}, t0
+        again = self.step_and_read(inst, inputs, derivs, h)
+        if again is not None and again != first:
+            outs = [v for v in self.by_type["Real"] if v.causality in ("output", "calculatedParameter")]
+            k = next(k for k in range(len(first)) if first[k] != again[k])
+            self.finding("not_reproduced", f"{outs[k].name}: {first[k]!r} after saving, {again[k]!r} "
+                         f"after restoring the state (t = {t0}, h = {h})")
 
     # -- String sweep --------------------------------------------------------------------------
     def run_combo(self, combo: dict):
