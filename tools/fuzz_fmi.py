@@ -1051,20 +1051,22 @@ class Sequence:
         entry = [c_void_p(None), {"S"}, t0]
         if self.call(inst, "fmi2GetFMUstate", inst.c, ctypes.byref(entry[0]), describe="replay") != OK:
             return
-        self.handles.append(entry)       # freed at the end, whatever happens in between
-        first = self.step_and_read(inst, inputs, derivs, h)
-        self.arena.free()
-        for _ in range(r.randint(1, 12)):
-            if not inst.c:
-                return
-            getattr(self, "op_" + self.choose(inst))(inst)
+        try:
+            first = self.step_and_read(inst, inputs, derivs, h)
             self.arena.free()
-        if not inst.c or first is None or entry not in self.handles:
-            return
-        if self.call(inst, "fmi2SetFMUstate", inst.c, entry[0], describe="replay") != OK:
-            return
-        inst.states, inst.time = {"S"}, t0
-        again = self.step_and_read(inst, inputs, derivs, h)
+            for _ in range(r.randint(1, 12)):  # the state stays private: nothing else touches it
+                if not inst.c:
+                    return
+                getattr(self, "op_" + self.choose(inst))(inst)
+                self.arena.free()
+            if not inst.c or first is None:
+                return
+            if self.call(inst, "fmi2SetFMUstate", inst.c, entry[0], describe="replay") != OK:
+                return
+            inst.states, inst.time = {"S"}, t0
+            again = self.step_and_read(inst, inputs, derivs, h)
+        finally:
+            self.handles.append(entry)     # then free it with the others (cleanup)
         if again is not None and again != first:
             outs = [v for v in self.by_type["Real"] if v.causality in ("output", "calculatedParameter")]
             k = next(k for k in range(len(first)) if first[k] != again[k])
