@@ -37,7 +37,8 @@ GUID_PLACEHOLDER = "@GUID@"
 CFLAGS = ["-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-fvisibility=hidden"]
 SANITIZE_FLAGS = ["-shared", "-fPIC", "-O1", "-g", "-std=c99", "-Wall", "-Wextra",
                   "-fvisibility=hidden", "-fno-omit-frame-pointer",
-                  "-fsanitize=address,undefined", "-fno-sanitize-recover=undefined"]
+                  "-fsanitize=address,undefined,float-cast-overflow",
+                  "-fno-sanitize-recover=undefined,float-cast-overflow"]
 
 
 def discover() -> list[str]:
