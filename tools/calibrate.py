@@ -218,6 +218,8 @@ def main(argv=None) -> int:
                     pri = prob.lo[-1] + prob.u0[-1] * (prob.hi[-1] - prob.lo[-1])
                     val = prob.lo[-1] + fitted[-1] * (prob.hi[-1] - prob.lo[-1])
                 flag = " (poorly constrained)" if sigma_u[k] > 0.25 or sens[k] < 1.0 else ""
+                if min(fitted[k], 1 - fitted[k]) < 1e-3:
+                    flag += " (at its bound)"
                 report.append(f"| {name} | {pri:.6g} | {val:.6g} | {sigma_u[k]:.2f}{flag} | {sens[k]:.1f} |")
             report += ["", "| table | column | mean abs diff before | after | max before | after |",
                        "|---|---|---|---|---|---|"]
