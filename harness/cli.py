@@ -10,7 +10,6 @@ looking complete (files are written to a temporary name and renamed when whole).
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import shutil
 import sys
@@ -58,28 +57,25 @@ def parse_assignments(items, what) -> dict:
     return out
 
 
-def positive(name):
-    def conv(s):
+def number(name, minimum=0.0, strict=True):
+    """argparse type: a finite number > minimum (or >= with strict=False), named in errors."""
+    def conv(text):
         try:
-            v = float(s)
+            v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
-        if not np.isfinite(v) or v <= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {s}")
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not np.isfinite(v) or (v <= minimum if strict else v < minimum):
+            raise argparse.ArgumentTypeError(f"{name} must be {'>' if strict else '>='} {minimum:g}, got {text}")
         return v
     return conv
+
+
+def positive(name):
+    return number(name)
 
 
 def nonnegative(name):
-    def conv(s):
-        try:
-            v = float(s)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {s!r}") from None
-        if not np.isfinite(v) or v < 0:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {s}")
-        return v
-    return conv
+    return number(name, strict=False)
 
 
 def write_atomic(path: Path, text: str):
