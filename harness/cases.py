@@ -52,6 +52,7 @@ class Case:
     dt: float = 0.005
     start_position: float = 0.0
     road_rate: str = "secant"          # master.run(rate=...): "slope" holds a step bump's edge
+    speed_table: tuple = ()            # ((t, v), ...) for a speed that varies (else constant)
 
     @property
     def road_params(self) -> dict:
@@ -131,7 +132,8 @@ def run_case(case: Case, keep_history: bool = False, outputs: list[str] | None =
         params = {**case.truck_params, "startPosition": case.start_position}
         with FMUInstance(fmu_path(case.truck), "truck", params) as truck:
             nw = wheel_count(truck)
-            res = run(case.truck, road, Speed(case.speed), case.t_end, case.dt,
+            speed = Speed(tuple(zip(*case.speed_table))) if case.speed_table else Speed(case.speed)
+            res = run(case.truck, road, speed, case.t_end, case.dt,
                       outputs=outputs, truck_instance=truck, rate=case.road_rate)
     finally:
         road.terminate()

@@ -78,6 +78,30 @@ def nonnegative(name):
     return number(name, strict=False)
 
 
+def read_speed_profile(path) -> tuple:
+    """CSV with columns time (s), speed (m/s); a header line is allowed."""
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"speed profile not found: {path}")
+    rows = []
+    for k, line in enumerate(p.read_text().splitlines(), start=1):
+        parts = [x.strip() for x in line.split(",")]
+        if not line.strip() or (k == 1 and not parts[0].replace(".", "", 1).lstrip("-").isdigit()):
+            continue
+        try:
+            t, v = float(parts[0]), float(parts[1])
+        except (ValueError, IndexError):
+            raise UserError(f"{path}, line {k}: expected 'time,speed', got {line!r}") from None
+        rows.append((t, v))
+    if not rows:
+        raise UserError(f"{path}: no (time, speed) rows")
+    if any(b[0] <= a[0] for a, b in zip(rows, rows[1:])):
+        raise UserError(f"{path}: times must increase strictly")
+    if any(not np.isfinite(v) or v < 0 for _, v in rows):
+        raise UserError(f"{path}: speeds must be finite and >= 0")
+    return tuple(rows)
+
+
 def write_atomic(path: Path, text: str):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -95,8 +119,12 @@ def cmd_run(a) -> int:
     if a.damping is not None:
         truck_params["dampingRatio"] = a.damping
     speed = a.speed if a.speed is not None else (a.mph * MPH if a.mph is not None else None)
+    table = ()
+    if a.speed_profile:
+        table = read_speed_profile(a.speed_profile)
+        speed = table[0][1]
     if speed is None:
-        raise UserError("give the speed with --speed (m/s) or --mph")
+        raise UserError("give the speed with --speed (m/s), --mph or --speed-profile")
     setting = SETTINGS[a.setting]
     dt = a.dt or setting["dt"]
     truck_params.setdefault("solverStep", a.solver_step or min(setting["solverStep"], dt))
@@ -126,6 +154,13 @@ def cmd_run(a) -> int:
     else:
         c = make_case(a.truck, speed, {"kind": "flat", **road_params}, truck_params,
                       (a.length or 100.0) / speed, dt, 0.0)
+    if table:
+        import dataclasses
+        t_end = a.duration or table[-1][0]
+        c = dataclasses.replace(c, speed_table=table, t_end=t_end)
+    elif a.duration:
+        import dataclasses
+        c = dataclasses.replace(c, t_end=a.duration)
     res = run_case(c, keep_history=bool(a.out))
     print(f"{a.truck} at {speed:.3f} m/s ({speed / MPH:.1f} mph), road {dict(c.road)}, "
           f"{c.t_end:.3f} s at dt = {dt:g} s")
@@ -173,7 +208,8 @@ def cmd_paper(a) -> int:
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.partial-"))
     try:
         write_report(tmp, setting=a.setting, seeds=a.seeds, workers=a.workers, figures=not a.no_figures,
-                     band_seeds=a.band_seeds, sensitivity=not a.no_sensitivity)
+                     band_seeds=a.band_seeds, sensitivity=not a.no_sensitivity,
+                     compare_setting=None if a.no_compare else "converged")
         out.mkdir(exist_ok=True)
         for p in tmp.iterdir():
             dst = out / p.name
@@ -201,6 +237,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--bump-height", type=positive("--bump-height"), help="m (default: the paper's)")
     r.add_argument("--speed", type=positive("--speed"), help="m/s")
     r.add_argument("--mph", type=positive("--mph"), help="speed in mph")
+    r.add_argument("--speed-profile", help="CSV time (s), speed (m/s): acceleration, braking")
+    r.add_argument("--duration", type=positive("--duration"), help="run time, s (default: from the length)")
     r.add_argument("--damping", type=nonnegative("--damping"), help="suspension damping ratio (0.1)")
     r.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
     r.add_argument("--dt", type=positive("--dt"), help="communication step, s")
@@ -226,6 +264,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=5, help="road realizations averaged per case (paper: 5)")
     p.add_argument("--band-seeds", type=int, default=20,
                    help="realizations for the validation band (5-95 %%)")
+    p.add_argument("--no-compare", action="store_true",
+                   help="skip re-running every table with the converged setting")
     p.add_argument("--no-sensitivity", action="store_true",
                    help="skip the road-roughness sensitivity study of the validation section")
     p.add_argument("--setting", choices=tuple(SETTINGS), default="paper")

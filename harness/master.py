@@ -62,7 +62,11 @@ class Speed:
         if not np.all(np.isfinite(self.v)):
             raise ValueError("speed must be finite")
 
+        self.constant = float(self.v[0]) if len(self.v) == 1 else None
+
     def __call__(self, t: float) -> float:
+        if self.constant is not None:
+            return self.constant
         return float(np.interp(t, self.t, self.v))
 
 
@@ -110,59 +114,66 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
     try:
         nw = wheel_count(inst)
         names = outputs or default_outputs(nw)
-        x_port = inst.real_port([f"wheel[{i}].x" for i in range(1, nw + 1)])
-        z_port = inst.real_port([f"wheel[{i}].zRoad" for i in range(1, nw + 1)])
-        v_port = inst.real_port(["speed"])
-        rec_port = inst.real_port(names)
+        nr = len(names)
+        # one call per direction per step: outputs recorded + wheel positions; road + speed
+        out_port = inst.real_port(names + [f"wheel[{i}].x" for i in range(1, nw + 1)])
+        in_port = inst.real_port([f"wheel[{i}].zRoad" for i in range(1, nw + 1)] + ["speed"])
         interpolate = interpolate and inst.md.coSimulation.canInterpolateInputs
         if isinstance(road, FMUInstance):
             rx = road.real_port([f"wheel[{i}].x" for i in range(1, nw + 1)])
-            rz = road.real_port([f"wheel[{i}].z" for i in range(1, nw + 1)])
-            rs = road.real_port([f"wheel[{i}].dzdx" for i in range(1, nw + 1)])
+            rz = road.real_port([f"wheel[{i}].z" for i in range(1, nw + 1)] +
+                                [f"wheel[{i}].dzdx" for i in range(1, nw + 1)])
 
             def road_at(x):
                 rx.write(x)
-                return rz.read().copy(), rs.read().copy()
+                zs = rz.read()
+                return zs[:nw].copy(), zs[nw:].copy()
         else:
             road_at = road
 
         n_steps = int(round(t_end / dt))
         t = np.arange(n_steps + 1) * dt
-        data = np.empty((n_steps + 1, len(names)))
+        data = np.empty((n_steps + 1, nr))
+        inputs = np.empty(nw + 1)
+        rates = np.empty(nw + 1)
 
         # initialization: equilibrium on the road under the wheels
         inst._call("setup", inst._fmu.setupExperiment, None, 0.0)
         inst._call("enter initialization", inst._fmu.enterInitializationMode)
-        z0, _ = road_at(x_port.read().copy())
-        z_port.write(z0)
-        v_port.write([speed(0.0)])
+        vals = out_port.read()
+        inputs[:nw], _ = road_at(vals[nr:].copy())
+        inputs[nw] = speed(0.0)
+        in_port.write(inputs)
         inst._call("exit initialization", inst._fmu.exitInitializationMode)
         inst.time = 0.0
         static = {}
         for n in names:
             if n + "Static" in inst.vars:
                 static[n] = inst.get(n + "Static")
-        data[0] = rec_port.read()
+        vals = out_port.read()
+        data[0] = vals[:nr]
 
         for k in range(n_steps):
             tk = t[k]
-            x = x_port.read()
+            x = vals[nr:].copy()
             z, slope = road_at(x)
             v = speed(tk)
-            z_port.write(z)
-            v_port.write([v])
+            inputs[:nw], inputs[nw] = z, v
+            in_port.write(inputs)
             if interpolate:
                 v_end = speed(tk + dt)
                 if rate == "secant":
                     z_end, _ = road_at(x + 0.5 * (v + v_end) * dt)
-                    z_port.write_derivatives((z_end - z) / dt)
+                    rates[:nw] = (z_end - z) / dt
                 else:
-                    z_port.write_derivatives(slope * v)
-                v_port.write_derivatives([(v_end - v) / dt])
+                    rates[:nw] = slope * v
+                rates[nw] = (v_end - v) / dt
+                in_port.write_derivatives(rates)
             if isinstance(road, FMUInstance):
                 road.do_step(dt)
             inst.do_step(dt)
-            data[k + 1] = rec_port.read()
+            vals = out_port.read()
+            data[k + 1] = vals[:nr]
         return Result(t, names, data, static)
     finally:
         if own:

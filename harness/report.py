@@ -147,8 +147,24 @@ def sensitivity_study(setting, seeds, workers, scales=(0.5, 0.2)) -> dict:
     return out
 
 
+def setting_shift_markdown(tables: dict, other: dict, setting: str, other_setting: str) -> list[str]:
+    md = [f"## How the `{other_setting}` setting moves the tables", "",
+          f"The tables above use `{setting}`; the same cases with `{other_setting}` "
+          f"({SETTINGS[other_setting]}):", "",
+          f"| table | column | mean abs diff from the paper, {setting} | {other_setting} | "
+          f"mean shift ({other_setting} - {setting}) | largest shift |", "|---|---|---|---|---|---|"]
+    for n in sorted(tables):
+        d0, d1 = differences(n, tables[n]), differences(n, other[n])
+        for col in d0:
+            shift = np.array([b.ours[col] - a.ours[col] for a, b in zip(tables[n], other[n])])
+            md.append(f"| {n} | {col} | {np.nanmean(np.abs(d0[col])):.2f} | {np.nanmean(np.abs(d1[col])):.2f} | "
+                      f"{np.nanmean(shift):+.2f} | {np.nanmax(np.abs(shift)):.2f} |")
+    return md + [""]
+
+
 def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None,
-                 figures: bool = True, band_seeds: int = 20, sensitivity: bool = True) -> Path:
+                 figures: bool = True, band_seeds: int = 20, sensitivity: bool = True,
+                 compare_setting: str | None = "converged") -> Path:
     """Tables (mean over ``seeds`` realizations, the paper's five), the validation band over
     ``band_seeds`` realizations, figures, and report.md."""
     from .validation import validation_markdown
@@ -159,6 +175,9 @@ def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None
                           mean_seeds=seeds)
     t_tables = time.perf_counter() - t0
     sens = sensitivity_study(setting, seeds, workers) if sensitivity else None
+    other = None
+    if compare_setting and compare_setting != setting:
+        other = build_tables(numbers, compare_setting, seeds, workers, progress=None, mean_seeds=seeds)
     plt = _plt() if figures else None
     figs = []
     if plt is not None:
@@ -184,6 +203,8 @@ def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None
             md.append(f"| {n} | {c} | {np.mean(np.abs(d[ok])):.2f} | {np.max(np.abs(d[ok])):.2f} | {ok.sum()} |")
     md.append("")
     md += validation_markdown(tables, seeds, max(seeds, band_seeds), sens)
+    if other is not None:
+        md += setting_shift_markdown(tables, other, setting, compare_setting)
     if figures and plt is None:
         md += ["Figures were not made: matplotlib is not installed (pip install -e '.[plot]').", ""]
     fig_md = {name: f"![{title}]({name}.png)" for name, title in figs}

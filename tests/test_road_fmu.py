@@ -51,7 +51,8 @@ def test_runs_alone_with_fmpy_simulate(fmus, tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     data = np.genfromtxt(out, delimiter=",", names=True)
-    expected = roadgen.make_profile("psd", preset="poor", seed=1, method="filter").evaluate(0.0, "left")[0]
+    # the FMU's defaults are roadgen's: the same road with only the class given
+    expected = roadgen.make_profile("psd", preset="poor").evaluate(0.0, "left")[0]
     assert data["wheel1z"][0] == pytest.approx(expected, abs=1e-12)
 
 

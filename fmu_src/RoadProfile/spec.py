@@ -1,6 +1,8 @@
 """Road-profile FMU: elevation and slope of the left and right wheel tracks under up to
 10 wheels (odd wheels on the left track, even on the right), from the algorithm of
-docs/road-algorithm.md (the same numbers as the Python package roadgen)."""
+docs/road-algorithm.md (the same numbers as the Python package roadgen). The psd defaults
+(method, seed, length, spacing, waviness, coherence) are roadgen's; the harness asks for the
+paper's method ("filter") explicitly."""
 from pathlib import Path
 
 from fmuspec import ModelSpec, Var
@@ -22,10 +24,10 @@ variables = [
         desc="roughness coefficient A (paper convention, S(phi0) = A, phi0 = 1/(2 pi) cycle/m); "
              "0 = take it from roadClass", check="nonnegative"),
     par("waviness", "Real", 2.0, "1", desc="PSD exponent w", check="positive"),
-    par("method", "String", "filter",
+    par("method", "String", "harmonic",
         desc="psd generation: filter (the paper's: white noise through a first-order recursive "
              "filter) or harmonic (random-phase harmonic superposition)"),
-    par("seed", "Integer", 1, desc="random seed: the same seed gives the same road in every tool"),
+    par("seed", "Integer", 0, desc="random seed: the same seed gives the same road in every tool"),
     par("length", "Real", 256.0, "m", "generated length (paper: 256 m)", "positive"),
     par("spacing", "Real", 0.125, "m", "sample spacing (paper: 256 m / 2048)", "positive"),
     par("coherence", "Real", 0.0, "1", "coherence between the left and right tracks (0 = independent)",

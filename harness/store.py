@@ -1,0 +1,149 @@
+"""The result store of a sweep: one SQLite file, one row per run, written as each run finishes.
+
+Why SQLite (the standard library's ``sqlite3``): a single file that needs no server; every
+committed transaction is atomic and survives the writer being killed (``kill -9``) at any
+instant; the primary key (the run id) makes "no run stored twice" a property of the file, not
+of the program; other processes can read it while a sweep writes (``summarize`` during a
+run); and it is queryable with any SQLite tool.
+
+Only the sweep's client process writes (workers send their results back to it), so there is
+one writer and remote workers need no access to the file. The database runs in WAL mode with
+``synchronous = NORMAL``: a commit is in the operating system's hands when it returns, which a
+killed process cannot undo (a power cut may lose the last commits, never corrupt the file).
+Rows are committed per finished task (a handful of runs).
+
+Schema (``runs``): the run id (primary key, a hash of the case and the FMU builds), the
+sweep's name, the case's labels (truck, road kind and class, seed, speed, damping, length,
+communication step, vehicle sample, listed and sampled parameters) and the whole case as
+JSON; the status (``ok`` / ``failed``) and the error message; per axle ``a`` (1..3) and
+quantity ``q`` (``tire``, ``suspension``) the maximum, the static force (N) and the impact
+factor (%) in columns ``{q}_max_{a}``, ``{q}_static_{a}``, ``{q}_impact_{a}``; the per-wheel
+maxima as JSON; the wall time of the run in the worker, the worker, and when it was stored.
+"""
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from pathlib import Path
+
+MAX_AXLES = 3
+QUANTITIES = ("tire", "suspension")
+SCHEMA_VERSION = "1"
+
+LABEL_COLUMNS = [
+    ("sweep", "TEXT NOT NULL"),          # name of the sweep that stored the run first
+    ("group_key", "TEXT NOT NULL"),      # JSON of the labels a statistic groups by
+    ("truck", "TEXT NOT NULL"),
+    ("road_kind", "TEXT NOT NULL"),      # psd, bump, flat
+    ("road_class", "TEXT"),              # psd only
+    ("seed", "INTEGER"),                 # psd only
+    ("speed", "REAL NOT NULL"),          # m/s
+    ("speed_mph", "REAL NOT NULL"),
+    ("damping", "REAL NOT NULL"),        # dampingRatio
+    ("length", "REAL"),                  # m travelled (psd, flat); bump runs have their own
+    ("t_end", "REAL NOT NULL"),          # s
+    ("dt", "REAL NOT NULL"),             # communication step, s
+    ("solver_step", "REAL NOT NULL"),    # truck RK4 step, s
+    ("sample", "INTEGER"),               # vehicle-parameter sample (NULL: no scatter)
+    ("grid", "TEXT NOT NULL"),           # JSON {name: value}: listed parameters
+    ("scatter", "TEXT NOT NULL"),        # JSON {name: value}: sampled parameters
+    ("case_json", "TEXT NOT NULL"),      # the whole harness.cases.Case
+    ("fmus", "TEXT NOT NULL"),           # JSON {model: GUID} of the FMU builds
+]
+RESULT_COLUMNS = [
+    ("status", "TEXT NOT NULL CHECK (status IN ('ok', 'failed'))"),
+    ("error", "TEXT"),
+    ("n_axles", "INTEGER"),
+    *[(f"{q}_{what}_{a}", "REAL") for a in range(1, MAX_AXLES + 1) for q in QUANTITIES
+      for what in ("max", "static", "impact")],
+    ("wheels", "TEXT"),                  # JSON {quantity: {"max": [...], "static": [...]}} per wheel
+    ("wall_time", "REAL"),               # s, the run in the worker
+    ("worker", "TEXT"),                  # host:pid
+    ("stored_at", "TEXT"),               # UTC, when the client committed it
+]
+COLUMNS = ["run_id"] + [c for c, _ in LABEL_COLUMNS + RESULT_COLUMNS]
+
+
+class Store:
+    """A sweep's SQLite result store (created on first use)."""
+
+    def __init__(self, path: str | Path, readonly: bool = False):
+        self.path = Path(path)
+        if readonly:
+            if not self.path.is_file():
+                raise FileNotFoundError(f"result store not found: {self.path}")
+            self.db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, timeout=30)
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.db = sqlite3.connect(self.path, timeout=30)
+            self.db.execute("PRAGMA journal_mode = WAL")
+            self.db.execute("PRAGMA synchronous = NORMAL")
+            self._create()
+        self.db.row_factory = sqlite3.Row
+
+    def _create(self):
+        cols = ",\n  ".join([f"{c} {t}" for c, t in LABEL_COLUMNS + RESULT_COLUMNS])
+        with self.db:
+            self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+            self.db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
+            self.db.execute(f"CREATE TABLE IF NOT EXISTS runs (\n  run_id TEXT PRIMARY KEY,\n  {cols}\n)")
+            self.db.execute("CREATE TABLE IF NOT EXISTS sweeps (name TEXT PRIMARY KEY, spec TEXT NOT NULL, "
+                            "runs INTEGER NOT NULL, started_at TEXT NOT NULL)")
+        version = self.db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0]
+        if version != SCHEMA_VERSION:
+            raise ValueError(f"{self.path}: result store schema {version}, this version reads {SCHEMA_VERSION}")
+
+    def close(self):
+        self.db.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ---- writing ----------------------------------------------------------------------
+    def record_sweep(self, name: str, spec: dict, runs: int):
+        with self.db:
+            self.db.execute("INSERT OR REPLACE INTO sweeps VALUES (?, ?, ?, ?)",
+                            (name, json.dumps(spec, sort_keys=True), runs, now()))
+
+    def add(self, rows: list[dict], replace_failed: bool = False) -> int:
+        """Store finished runs in one transaction; a run id already stored is kept as it is
+        (or, with ``replace_failed``, replaced when it had failed). Returns rows written."""
+        if not rows:
+            return 0
+        names = COLUMNS
+        sql = f"INSERT INTO runs ({', '.join(names)}) VALUES ({', '.join('?' * len(names))}) ON CONFLICT(run_id) "
+        if replace_failed:
+            sql += ("DO UPDATE SET " + ", ".join(f"{c} = excluded.{c}" for c in names[1:]) +
+                    " WHERE runs.status = 'failed'")
+        else:
+            sql += "DO NOTHING"
+        stamp = now()
+        before = self.db.total_changes
+        with self.db:
+            self.db.executemany(sql, [[r.get(c) if c != "stored_at" else stamp for c in names] for r in rows])
+        return self.db.total_changes - before
+
+    # ---- reading ----------------------------------------------------------------------
+    def ids(self, status: str | None = None) -> set[str]:
+        if status is None:
+            cur = self.db.execute("SELECT run_id FROM runs")
+        else:
+            cur = self.db.execute("SELECT run_id FROM runs WHERE status = ?", (status,))
+        return {r[0] for r in cur}
+
+    def counts(self) -> dict[str, int]:
+        return {r[0]: r[1] for r in self.db.execute("SELECT status, COUNT(*) FROM runs GROUP BY status")}
+
+    def rows(self, where: str = "", args: tuple = ()) -> list[sqlite3.Row]:
+        return self.db.execute(f"SELECT * FROM runs {where} ORDER BY run_id", args).fetchall()
+
+
+def now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+__all__ = ["Store", "COLUMNS", "MAX_AXLES", "QUANTITIES"]
