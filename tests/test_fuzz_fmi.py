@@ -29,7 +29,7 @@ import build_fmu  # noqa: E402
 import fuzz_fmi as F  # noqa: E402
 
 MODELS = build_fmu.discover()
-SLICE_SEEDS = range(0, 50)       # x 200 calls: 10,000 fuzzed calls per FMU, plus the String sweep
+SLICE_SEEDS = range(0, 50)  # x 200 calls: 10,000 fuzzed calls per FMU, plus a quarter of the String sweep
 OK, DISCARD, ERROR = F.OK, F.DISCARD, F.ERROR
 
 
@@ -49,7 +49,7 @@ def fuzz_env():
 def test_fuzz_slice_finds_nothing(described, model):
     fmus, work = described
     fmu = fmus[model]
-    sweep = list(range(-1, -len(F.string_combos(fmu)) - 1, -1))
+    sweep = list(range(-1, -len(F.string_combos(fmu)) - 1, -1))[::4]  # a quarter; the script runs all
     st = F.run_fuzz(fmu, [*sweep, *SLICE_SEEDS], 200, jobs=2, timeout=300, env=fuzz_env(), work=work)
     print("\n" + F.report(model, st))
     assert st.get("calls", 0) >= 200 * len(SLICE_SEEDS)

@@ -1,7 +1,10 @@
 """valgrind memcheck of every FMU through tools/memcheck_driver.c (docs/reliability.md).
 
 CI runs a shorter count of life cycles than the script's 1,000 (`python tools/memcheck.py`):
-every cycle takes the same paths, so leaks and invalid accesses show in the first ones.
+every cycle takes the same paths, so leaks and invalid accesses show in the first ones. The
+cycles use memcheck.CHEAPER's parameters (a 32 m road instead of 256 m: the same code, 1/64 of
+the cost under valgrind); the defaults run in the script's every 100th cycle and in the
+LeakSanitizer test of tests/test_sanitizers.py.
 """
 from __future__ import annotations
 

@@ -32,6 +32,10 @@ from fuzz_fmi import extract, fmu_paths, sanitizer_env  # noqa: E402
 
 DRIVER_SRC = HERE / "memcheck_driver.c"
 DRIVER = ROOT / "build" / "tools" / "memcheck_driver"
+# Parameters that make a life cycle cheaper with the same code paths (the driver keeps the
+# defaults on every 100th cycle: 10 of the script's 1,000, 3 of the LeakSanitizer test's 300). RoadProfile: the default harmonic road of 2048 samples costs
+# ~60 ms per initialization natively, ~3 s under valgrind; 256 samples cost 1/64 of that.
+CHEAPER = {"RoadProfile": ["length=32"]}
 VALGRIND = ["valgrind", "--tool=memcheck", "--leak-check=full", "--show-leak-kinds=definite,indirect",
             "--errors-for-leak-kinds=definite,indirect", "--track-origins=yes", "--num-callers=20"]
 
@@ -69,23 +73,26 @@ def parse_valgrind(text: str) -> dict:
     }
 
 
-def memcheck(fmu: Path, cycles: int, work: Path, asan: bool = False) -> dict:
+def memcheck(fmu: Path, cycles: int, work: Path, asan: bool = False,
+             settings: list[str] | None = None) -> dict:
     """Run the driver on one FMU under valgrind (or, with asan, natively with the sanitizer
-    runtime and LeakSanitizer). Returns the counts, the driver's own line and the log."""
+    runtime and LeakSanitizer). ``settings``: name=value parameters for the cycles (default
+    CHEAPER's). Returns the counts, the driver's own line and the log."""
     folder = extract(fmu, work)
     driver = build_driver()
+    settings = CHEAPER.get(fmu.stem, []) if settings is None else settings
     t0 = time.monotonic()
     if asan:
         env = sanitizer_env()
         env["ASAN_OPTIONS"] = "detect_leaks=1:halt_on_error=1:exitcode=99"
-        res = subprocess.run([str(driver), str(folder), str(cycles)], capture_output=True, text=True,
-                             env=env, timeout=3600)
+        res = subprocess.run([str(driver), str(folder), str(cycles), *settings], capture_output=True,
+                             text=True, env=env, timeout=3600)
         text = res.stdout + res.stderr
         counts = {"sanitizer_reports": len(re.findall(r"ERROR: (Address|Leak)Sanitizer|runtime error:", text)),
                   "errors": 0 if res.returncode == 0 else 1}
     else:
-        res = subprocess.run([*VALGRIND, str(driver), str(folder), str(cycles)], capture_output=True,
-                             text=True, timeout=3600)
+        res = subprocess.run([*VALGRIND, str(driver), str(folder), str(cycles), *settings],
+                             capture_output=True, text=True, timeout=7200)
         text = res.stdout + res.stderr
         counts = parse_valgrind(res.stderr)
     counts["seconds"] = round(time.monotonic() - t0, 1)
@@ -107,6 +114,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cycles", type=int, default=1000, help="life cycles per FMU (default 1000)")
     ap.add_argument("--asan", action="store_true",
                     help="the ASan/UBSan build with LeakSanitizer instead of valgrind")
+    ap.add_argument("--defaults", action="store_true",
+                    help="every cycle on the default parameters (RoadProfile: hours under valgrind)")
     ap.add_argument("--no-build", action="store_true")
     ap.add_argument("-v", "--verbose", action="store_true", help="print the full logs")
     args = ap.parse_args(argv)
@@ -118,7 +127,7 @@ def main(argv=None) -> int:
     ok = True
     try:
         for name, path in paths.items():
-            c = memcheck(path, args.cycles, work, asan=args.asan)
+            c = memcheck(path, args.cycles, work, asan=args.asan, settings=[] if args.defaults else None)
             ok &= clean(c)
             shown = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in c.items()
                               if k not in ("driver", "log", "seconds"))

@@ -2,8 +2,10 @@
  * memcheck_driver: drive one FMI 2.0 co-simulation binary through complete life cycles, for
  * valgrind memcheck (tools/memcheck.py runs it for every FMU of the project).
  *
- *     memcheck_driver <extracted FMU folder> [cycles]
+ *     memcheck_driver <extracted FMU folder> [cycles [name=value ...]]
  *
+ * name=value pairs set parameters at initialization (e.g. a shorter road, so that a cycle
+ * costs less under valgrind); every 100th cycle (the 100th, 200th, ...) keeps the defaults.
  * What it needs (the model identifier, the GUID, the variables) comes from the folder's
  * modelDescription.xml, so any FMU of the project works without changes here.
  *
@@ -26,6 +28,7 @@
 #define MAX_VARS 4096
 
 typedef struct {
+    char name[128];
     unsigned vr;
     char type;       /* 'R', 'I', 'B', 'S' */
     char causality;  /* 'p'arameter, 'c'alculated, 'i'nput, 'o'utput, 'l'ocal */
@@ -80,9 +83,12 @@ static int parse_description(const char *xml) {
         const char *tag_end = strchr(p, '>');
         if (!end || !tag_end || n_vars >= MAX_VARS) return 0;
         char vr[32], caus[32] = "local";
-        if (!attribute(p, tag_end, "valueReference", vr, sizeof vr)) return 0;
+        Var *v = &vars[n_vars];
+        if (!attribute(p, tag_end, "valueReference", vr, sizeof vr) ||
+            !attribute(p, tag_end, "name", v->name, sizeof v->name))
+            return 0;
         attribute(p, tag_end, "causality", caus, sizeof caus);
-        Var *v = &vars[n_vars++];
+        n_vars++;
         v->vr = (unsigned)strtoul(vr, NULL, 10);
         v->causality = strcmp(caus, "calculatedParameter") == 0 ? 'c' : caus[0];
         const char *t = tag_end + 1;
@@ -115,6 +121,8 @@ static struct {
     fmi2GetBooleanTYPE *GetBoolean;
     fmi2GetStringTYPE *GetString;
     fmi2SetRealTYPE *SetReal;
+    fmi2SetIntegerTYPE *SetInteger;
+    fmi2SetBooleanTYPE *SetBoolean;
     fmi2SetStringTYPE *SetString;
     fmi2SetRealInputDerivativesTYPE *SetRealInputDerivatives;
     fmi2DoStepTYPE *DoStep;
@@ -165,6 +173,35 @@ static fmi2Real in_val[MAX_VARS], in_der[MAX_VARS], out_val[MAX_VARS];
 static fmi2Integer in_order[MAX_VARS];
 static fmi2Boolean out_bval[MAX_VARS];
 static char resources[4200];
+static char **overrides;
+static int n_overrides;
+
+/* name=value parameters (after the String parameters were set again) */
+static void set_overrides(fmi2Component c) {
+    for (int j = 0; j < n_overrides; j++) {
+        const char *eq = strchr(overrides[j], '=');
+        const Var *v = NULL;
+        for (int k = 0; eq && k < n_vars; k++)
+            if (strlen(vars[k].name) == (size_t)(eq - overrides[j]) &&
+                strncmp(vars[k].name, overrides[j], (size_t)(eq - overrides[j])) == 0)
+                v = &vars[k];
+        if (!v) {
+            fprintf(stderr, "memcheck_driver: %s: no such variable\n", overrides[j]);
+            exit(1);
+        }
+        fmi2ValueReference vr = v->vr;
+        if (v->type == 'R') {
+            fmi2Real x = strtod(eq + 1, NULL);
+            OK(fmi.SetReal(c, &vr, 1, &x));
+        } else if (v->type == 'S') {
+            fmi2String x = eq + 1;
+            OK(fmi.SetString(c, &vr, 1, &x));
+        } else {
+            fmi2Integer x = atoi(eq + 1);
+            OK(v->type == 'B' ? fmi.SetBoolean(c, &vr, 1, &x) : fmi.SetInteger(c, &vr, 1, &x));
+        }
+    }
+}
 
 static void set_inputs(fmi2Component c, double t) {
     for (int k = 0; k < n_in_r; k++) {
@@ -199,6 +236,7 @@ static double steps(fmi2Component c, double t, int n, double h) {
 static void initialize(fmi2Component c, int k) {
     OK(fmi.SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
     OK(fmi.EnterInitializationMode(c));
+    if (k % 100 != 99) set_overrides(c); /* first: a get in initialization mode initializes */
     if (n_par_s) { /* String parameters: read them, set them again (copies, frees) */
         fmi2String got[MAX_VARS];
         char *copies[MAX_VARS];
@@ -297,11 +335,13 @@ static void cycle(const fmi2CallbackFunctions *cb, int k) {
 
 int main(int argc, char **argv) {
     if (argc < 2) {
-        fprintf(stderr, "usage: memcheck_driver <extracted FMU folder> [cycles]\n");
+        fprintf(stderr, "usage: memcheck_driver <extracted FMU folder> [cycles [name=value ...]]\n");
         return 1;
     }
     const char *dir = argv[1];
     int cycles = argc > 2 ? atoi(argv[2]) : 1000;
+    overrides = argv + 3;
+    n_overrides = argc > 3 ? argc - 3 : 0;
     char path[4096];
     snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
     char *xml = read_file(path);
@@ -325,7 +365,7 @@ int main(int argc, char **argv) {
 #define LOAD(f) fmi.f = (fmi2##f##TYPE *)need(lib, "fmi2" #f)
     LOAD(Instantiate); LOAD(FreeInstance); LOAD(SetDebugLogging); LOAD(SetupExperiment);
     LOAD(EnterInitializationMode); LOAD(ExitInitializationMode); LOAD(Terminate); LOAD(Reset);
-    LOAD(GetReal); LOAD(GetBoolean); LOAD(GetString); LOAD(SetReal); LOAD(SetString);
+    LOAD(GetReal); LOAD(GetBoolean); LOAD(GetString); LOAD(SetReal); LOAD(SetInteger); LOAD(SetBoolean); LOAD(SetString);
     LOAD(SetRealInputDerivatives); LOAD(DoStep); LOAD(GetFMUstate); LOAD(SetFMUstate);
     LOAD(FreeFMUstate); LOAD(SerializedFMUstateSize); LOAD(SerializeFMUstate);
     LOAD(DeSerializeFMUstate); LOAD(GetRealStatus);
