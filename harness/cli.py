@@ -272,6 +272,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--no-figures", action="store_true")
     p.set_defaults(func=cmd_paper)
+
+    from . import sweep  # sweep, summarize: Monte-Carlo campaigns (docs/sweeps.md)
+    sweep.add_subcommands(sub)
     return ap
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import ctypes
 import dataclasses
 import hashlib
 import io
@@ -39,12 +40,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from fmpy.logging import addLoggerProxy
 
 from . import TRUCKS
 from .batch import Progress, default_workers
 from .cases import (FT, MPH, QUANTITIES, ROAD_CLASSES, SETTINGS, Case, CaseResult, bump_case, make_case,
                     road_case)
-from .fmu import FMUInstance, load
+from .fmu import FMUError, FMUInstance, load
 from .master import Speed, run, wheel_count
 from .store import MAX_AXLES, Store
 
@@ -379,7 +381,8 @@ def _sample(spec, truck, k, scatter, fmu_dir) -> dict:
 def _case(spec, truck, road, road_class, seed, speed, truck_p, road_p, cache) -> Case:
     setting, dt = spec["setting"], spec["dt"]
     if road["kind"] == "bump":
-        c = bump_case(truck, speed, truck_p["dampingRatio"], setting, truck_p, height=road.get("height"))
+        c = _placed(lambda p: bump_case(truck, speed, p["dampingRatio"], setting, p, height=road.get("height")),
+                    truck_p)
         return make_case(truck, speed, {**c.road_params, **road_p}, c.truck_params, c.t_end, dt, 0.0,
                          road_rate="slope")
     t_end = spec["length"] / speed
@@ -387,10 +390,21 @@ def _case(spec, truck, road, road_class, seed, speed, truck_p, road_p, cache) ->
         return make_case(truck, speed, {"kind": "flat", **road_p}, truck_p, t_end, dt, 0.0)
     key = (truck, tuple(sorted(truck_p.items())))
     if key not in cache:  # road_case places the truck (last axle at the profile's start)
-        cache[key] = road_case(truck, 1.0, "good", 0, setting, truck_p, road["method"])
+        cache[key] = _placed(lambda p: road_case(truck, 1.0, "good", 0, setting, p, road["method"]), truck_p)
     base = cache[key]
     road_params = {**base.road_params, "roadClass": road_class, "seed": int(seed), **road_p}
     return make_case(truck, speed, road_params, base.truck_params, t_end, dt, base.start_position)
+
+
+def _placed(make, truck_p: dict) -> Case:
+    """``make(params)``, which places the truck with the FMU; when the FMU refuses a parameter
+    the truck is placed with its own geometry and the run keeps the parameter: it fails when
+    it runs, and is stored with the FMU's message, like any failing run."""
+    try:
+        return make(truck_p)
+    except FMUError:
+        base = make({k: truck_p[k] for k in ("dampingRatio", "solverStep")})
+        return dataclasses.replace(base, params=tuple(sorted(truck_p.items())))
 
 
 # ---- the workers ---------------------------------------------------------------------------
@@ -405,16 +419,26 @@ class Runner:
     def __init__(self, fmu_dir: str | Path):
         self.fmu_dir = Path(fmu_dir)
         self.instances: dict[str, FMUInstance] = {}
+        self.messages: list[str] = []   # the log of every instance of this runner
 
     def instance(self, model: str, params: dict) -> FMUInstance:
         inst = self.instances.get(model)
         if inst is None:
             inst = self.instances[model] = FMUInstance(self.fmu_dir / f"{model}.fmu", model)
+            inst.messages = self.messages
         else:
             inst._call("reset", inst._fmu.reset)
-            inst.messages.clear()
+        self._route_log(inst)
         inst.set(params)
         return inst
+
+    @staticmethod
+    def _route_log(inst: FMUInstance):
+        """fmpy's native logger proxy holds one Python logger for the whole process (the last
+        instance's made): point it at one of ours, whose list every instance here shares, so
+        an FMU's message reaches the error of its run whatever was instantiated in between."""
+        inst._callbacks.logger = inst._logger
+        addLoggerProxy(ctypes.byref(inst._callbacks))
 
     def drop(self):
         """Free every instance (after a failed run: the next run starts from fresh ones)."""
@@ -427,6 +451,7 @@ class Runner:
                  if f.name not in self.FIELDS and getattr(case, f.name) != f.default]
         if extra:
             raise ValueError(f"the sweep runner does not know the case field(s) {', '.join(extra)}")
+        self.messages.clear()
         road = self.instance(ROAD, case.road_params)
         road.initialize()
         truck = self.instance(case.truck, {**case.truck_params, "startPosition": case.start_position})
@@ -597,7 +622,7 @@ class _Dask:
         if client is None:
             if scheduler == "local":
                 self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                            host="127.0.0.1", dashboard_address=None)
+                                            host="127.0.0.1", dashboard_address="127.0.0.1:0")
                 client = Client(self.cluster)
             else:
                 client = Client(scheduler, timeout="30s")
@@ -612,7 +637,7 @@ class _Dask:
             plugin = FmuPlugin({p.name: p.read_bytes() for p in sorted(Path(fmu_dir).glob("*.fmu"))})
             client.register_plugin(plugin, name=f"truck-impact-fmus-{plugin.digest[:16]}")
             self.source = ("bundle", plugin.digest)
-        self.workers = max(1, sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()))
+        self.workers = max(1, sum(client.nthreads().values()))
         self.futures = as_completed()
 
     def submit(self, chunk):

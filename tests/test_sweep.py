@@ -1,0 +1,313 @@
+"""Sweeps (harness.sweep, harness.store): the spec expands deterministically with stable ids;
+the workers' reused instances give run_case's numbers; a 2-worker Dask LocalCluster gives the
+process pool's numbers to the bit; a worker killed mid-sweep, or the client killed with
+SIGKILL and rerun, leaves every run in the store exactly once; failed runs are recorded;
+summaries are the statistics of the stored rows."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.cases import MPH, run_case
+from harness.store import COLUMNS, Store
+from harness.sweep import Runner, expand, format_summary, load_spec, normalize, run_sweep, summarize
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = [c for c in COLUMNS if c.split("_")[0] in ("tire", "suspension")] + ["n_axles", "wheels", "status"]
+
+# ~50 short runs (20 m): both trucks, two PSD classes and the bump, a listed parameter and a
+# +-10 % spring scatter
+SMALL = {"name": "small", "trucks": ["H20_44", "HS20_44"],
+         "roads": [{"kind": "psd", "classes": ["good", "poor"]}, {"kind": "bump"}],
+         "seeds": "1-3", "speeds_mph": [40, 65], "length": 20.0,
+         "params": {"axle[1].frictionForce": [0, 1500]},
+         "scatter": {"axle[2].springStiffness": {"dist": "uniform", "rel": 0.1}}, "samples": 1}
+# ~200 runs for the kill tests (a couple of seconds on 2 workers)
+KILL = {"name": "kill", "trucks": ["HS20_44"], "roads": [{"kind": "psd", "classes": ["good", "poor"]}],
+        "seeds": "1-25", "speeds_mph": [45, 60, 75, 90], "length": 40.0}
+
+
+def results(path) -> dict:
+    db = sqlite3.connect(path)
+    rows = db.execute(f"SELECT run_id, {', '.join(RESULTS)} FROM runs").fetchall()
+    n, distinct = db.execute("SELECT COUNT(*), COUNT(DISTINCT run_id) FROM runs").fetchone()
+    assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    db.close()
+    assert n == distinct == len(rows)
+    return {r[0]: r[1:] for r in rows}
+
+
+@pytest.fixture(scope="module")
+def cluster(fmus):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address="127.0.0.1:0") as c, distributed.Client(c) as client:
+        yield client
+
+
+@pytest.fixture(scope="module")
+def pool_store(fmus, tmp_path_factory):
+    path = tmp_path_factory.mktemp("sweep") / "pool.db"
+    rep = run_sweep(SMALL, path, workers=2, progress=False)
+    assert rep.computed == rep.total and rep.failed == 0
+    return path
+
+
+# ---- spec and expansion -------------------------------------------------------------------
+
+def test_the_spec_expands_deterministically_with_stable_ids(fmus):
+    spec = normalize(SMALL)
+    runs, again = expand(spec), expand(normalize(json.loads(json.dumps(SMALL))))
+    # 2 trucks x (2 classes x 3 seeds + bump) x 2 speeds x 2 friction values x 1 sample
+    assert len(runs) == 2 * 7 * 2 * 2
+    assert [r.run_id for r in runs] == [r.run_id for r in again]
+    assert len({r.run_id for r in runs}) == len(runs)
+    assert normalize(spec) == spec                      # a normalized spec is a fixed point
+    # the scatter: within +-10 % of the FMU's value, one vehicle per sample for every crossing
+    for truck in ("H20_44", "HS20_44"):
+        values = {json.loads(r.labels["scatter"])["axle[2].springStiffness"] for r in runs if r.labels["truck"] == truck}
+        assert len(values) == 1
+    two = expand(normalize({**SMALL, "samples": 3}))
+    springs = {json.loads(r.labels["scatter"])["axle[2].springStiffness"] for r in two if r.labels["truck"] == "HS20_44"}
+    from harness.sweep import _variables
+    k0 = float(_variables(fmus["HS20_44"].parent, "HS20_44")["axle[2].springStiffness"].start)
+    assert len(springs) == 3 and all(0.9 * k0 <= k <= 1.1 * k0 for k in springs)
+    # runs of the first sample are the runs of the 1-sample spec: a larger campaign extends a smaller one
+    assert {r.run_id for r in runs} <= {r.run_id for r in two}
+    # adding a sampled parameter leaves the other parameter's draws alone
+    more = expand(normalize({**SMALL, "scatter": {**SMALL["scatter"],
+                                                  "axle[1].tireStiffness": {"dist": "normal", "rel_std": 0.05}}}))
+    assert {json.loads(r.labels["scatter"])["axle[2].springStiffness"] for r in more} == \
+        {json.loads(r.labels["scatter"])["axle[2].springStiffness"] for r in runs}
+    # speeds in m/s give the same cases as in mph
+    ms = {**{k: v for k, v in SMALL.items() if k != "speeds_mph"}, "speeds_ms": [40 * MPH, 65 * MPH]}
+    assert [r.run_id for r in expand(normalize(ms))] == [r.run_id for r in runs]
+
+
+def test_example_sweep_files_load(fmus):
+    files = sorted((ROOT / "examples").glob("sweep_*.toml"))
+    assert files
+    for f in files:
+        spec = normalize(load_spec(f))
+        assert len(expand(spec)) > 0, f
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"colour": "red"}, "unknown sweep key"),
+    ({"speeds_ms": [10.0]}, "exactly one of speeds_mph"),
+    ({"seeds": "one-two"}, "seeds"),
+    ({"roads": [{"kind": "psd", "classes": ["bumpy"]}]}, "classes"),
+    ({"params": {"axle[3].springStiffness": [1e6]}}, "H20_44 has no parameter 'axle[3].springStiffness'"),
+    ({"params": {"dampingRatio": [0.1]}}, "sweep key 'damping'"),
+    ({"scatter": {"axle[1].mass": {"dist": "uniform"}}}, "uniform takes"),
+    ({"trucks": ["H20"]}, "trucks"),
+])
+def test_a_bad_spec_is_refused_with_its_reason(fmus, change, message):
+    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        normalize({**SMALL, **change})
+
+
+# ---- the worker's runner --------------------------------------------------------------------
+
+def test_reused_instances_give_run_case_numbers_to_the_bit(fmus):
+    """fmi2Reset between runs (different trucks, roads, parameters, a failing run between)
+    leaves nothing of the previous run."""
+    runs = expand(normalize(SMALL))
+    runner = Runner(fmus["HS20_44"].parent)
+    picked = runs[::5]
+    bad = [r for r in expand(normalize({**SMALL, "params": {"axle[1].springStiffness": [-1.0]}}))][:1]
+    for r in picked[:3] + bad + picked[3:]:
+        if r in bad:
+            with pytest.raises(Exception, match="must be > 0"):
+                runner.run(r.case)
+            runner.drop()
+            continue
+        a, b = run_case(r.case), runner.run(r.case)
+        for q in ("tire", "suspension"):
+            assert np.array_equal(a.wheel_max[q], b.wheel_max[q])
+            assert np.array_equal(a.axle_max[q], b.axle_max[q])
+            assert np.array_equal(a.axle_static[q], b.axle_static[q])
+
+
+# ---- running ----------------------------------------------------------------------------------
+
+def test_a_rerun_computes_nothing_and_stores_nothing_twice(pool_store):
+    before = results(pool_store)
+    rep = run_sweep(SMALL, pool_store, workers=2, progress=False)
+    assert rep.computed == 0 and rep.stored_before == rep.total == len(before)
+    assert results(pool_store) == before
+
+
+def test_a_local_cluster_gives_the_numbers_of_the_process_pool(cluster, pool_store, tmp_path):
+    path = tmp_path / "dask.db"
+    rep = run_sweep(SMALL, path, client=cluster, progress=False, chunk=3)
+    assert rep.computed == rep.total and rep.failed == 0 and rep.backend.startswith("Dask")
+    pool, dask = results(pool_store), results(path)
+    assert pool.keys() == dask.keys()
+    for rid in pool:
+        assert pool[rid] == dask[rid], rid            # every stored double, bit for bit
+    with Store(path, readonly=True) as db:           # the work was shared by both workers
+        assert len({r["worker"] for r in db.rows()}) == 2
+
+
+def test_a_failed_run_is_recorded_and_the_sweep_goes_on(fmus, tmp_path):
+    spec = {**SMALL, "trucks": ["H20_44"], "roads": [{"kind": "psd", "classes": ["good"]}],
+            "params": {"axle[1].springStiffness": [-1.0, 1.0e6]}, "scatter": {}}
+    spec.pop("samples")
+    path = tmp_path / "failed.db"
+    rep = run_sweep(spec, path, workers=2, progress=False, chunk=2)
+    assert rep.total == 12 and rep.computed == 12 and rep.failed == 6
+    with Store(path, readonly=True) as db:
+        failed = db.rows("WHERE status = 'failed'")
+        assert len(failed) == 6 and len(db.rows("WHERE status = 'ok'")) == 6
+        for r in failed:
+            assert json.loads(r["grid"]) == {"axle[1].springStiffness": -1.0}
+            assert "springStiffness = -1 must be > 0" in r["error"] and r["tire_max_1"] is None
+    assert run_sweep(spec, path, workers=1, progress=False).computed == 0
+    again = run_sweep(spec, path, workers=1, progress=False, retry_failed=True)
+    assert again.computed == again.failed == 6
+    assert len(results(path)) == 12
+
+
+def test_a_worker_killed_mid_sweep_loses_nothing(cluster, tmp_path):
+    path = tmp_path / "killed.db"
+    pids = cluster.run(os.getpid)
+    victim = sorted(pids.values())[0]
+    killed = []
+
+    def kill_one(stored):
+        if not killed and stored >= 30:
+            os.kill(victim, signal.SIGKILL)       # a worker of this test's own cluster
+            killed.append(stored)
+
+    rep = run_sweep(KILL, path, client=cluster, progress=False, chunk=4, on_stored=kill_one)
+    assert killed and killed[0] < rep.total
+    assert rep.computed == rep.total == 200 and rep.failed == 0
+    assert len(results(path)) == 200
+    with pytest.raises(ProcessLookupError):
+        os.kill(victim, 0)
+    # the nanny started a new worker, the FMU plugin set it up: the cluster still runs sweeps
+    deadline = time.time() + 30
+    while len(cluster.nthreads()) < 2 and time.time() < deadline:
+        time.sleep(0.2)
+    assert len(cluster.nthreads()) == 2
+    assert all(cluster.run(_fmu_bundles).values())      # the plugin set the new worker up
+
+
+def _fmu_bundles(dask_worker):
+    from harness.sweep import FMU_CACHE
+    return sorted(p.name for p in (Path(dask_worker.local_directory) / FMU_CACHE).glob("*/*.fmu"))
+
+
+def _write_spec(path: Path, spec: dict) -> Path:
+    lines = [f'name = "{spec["name"]}"', f'trucks = {json.dumps(spec["trucks"])}', f'seeds = "{spec["seeds"]}"',
+             f'speeds_mph = {json.dumps(spec["speeds_mph"])}', f'length = {spec["length"]}', ""]
+    for road in spec["roads"]:
+        lines += ["[[roads]]", f'kind = "{road["kind"]}"', f'classes = {json.dumps(road["classes"])}', ""]
+    path.write_text("\n".join(lines))
+    return path
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize("scheduler", [None, "local"])
+def test_the_client_killed_mid_sweep_then_rerun_stores_every_run_once(fmus, tmp_path, scheduler):
+    pytest.importorskip("distributed") if scheduler else None
+    spec = _write_spec(tmp_path / "kill.toml", KILL)
+    path = tmp_path / "store.db"
+    cmd = [sys.executable, "-m", "harness.cli", "sweep", str(spec), "--out", str(path), "--workers", "2",
+           "--chunk", "4", "--no-progress"] + (["--scheduler", scheduler] if scheduler else [])
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.time() + 60
+        stored = 0
+        while time.time() < deadline and proc.poll() is None:
+            if path.exists():
+                try:
+                    stored = sqlite3.connect(f"file:{path}?mode=ro", uri=True).execute(
+                        "SELECT COUNT(*) FROM runs").fetchone()[0]
+                except sqlite3.OperationalError:
+                    stored = 0                          # the table is being created
+            if stored >= 20:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, proc.stdout.read()
+        os.kill(proc.pid, signal.SIGKILL)             # kill -9 of the client alone
+        proc.wait(10)
+        first = results(path)
+        assert 20 <= len(first) < 200
+        # the client's workers end by themselves (nobody is left to shut them down)
+        workers = {int(r["worker"].rsplit(":", 1)[1]) for r in Store(path, readonly=True).rows()}
+        deadline = time.time() + 20
+        while any(_alive(p) for p in workers) and time.time() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(p) for p in workers)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)       # whatever of this test's session is left
+        except ProcessLookupError:
+            pass
+    again = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert f"200 runs, {len(first)} already stored, {200 - len(first)} to run" in again.stdout
+    final = results(path)
+    assert len(final) == 200
+    assert all(final[rid] == first[rid] for rid in first)        # nothing stored was touched
+    assert all(v[RESULTS.index("status")] == "ok" for v in final.values())
+
+
+# ---- summaries ---------------------------------------------------------------------------------
+
+def test_summary_statistics_are_those_of_the_stored_rows(pool_store, tmp_path):
+    stats = summarize(pool_store)
+    with Store(pool_store, readonly=True) as db:
+        rows = db.rows()
+    keys = ("truck", "road_kind", "road_class", "speed", "damping", "length", "dt", "solver_step", "grid")
+    assert {json.dumps({k: s[k] for k in keys}, sort_keys=True) for s in stats} == {r["group_key"] for r in rows}
+    s = next(s for s in stats if s["truck"] == "HS20_44" and s["road_class"] == "poor" and s["axle"] == 3
+             and s["quantity"] == "tire" and s["grid"] == {"axle[1].frictionForce": 0} and s["speed"] == 65 * MPH)
+    x = np.array([r["tire_impact_3"] for r in rows if r["truck"] == "HS20_44" and r["road_class"] == "poor"
+                  and r["speed"] == 65 * MPH and json.loads(r["grid"]) == {"axle[1].frictionForce": 0}])
+    assert s["n"] == len(x) == 3
+    assert s["mean"] == pytest.approx(x.mean()) and s["std"] == pytest.approx(x.std(ddof=1))
+    assert s["p95"] == s["characteristic"] == pytest.approx(np.quantile(x, 0.95))
+    assert s["p5"] <= s["p50"] <= s["p95"]
+    md = format_summary(stats)
+    assert "| HS20_44 | psd poor | 65 |" in md
+    from harness import cli
+    out = tmp_path / "summary.csv"
+    assert cli.main(["summarize", str(pool_store), "--csv", "--out", str(out), "--characteristic", "0.9"]) == 0
+    lines = out.read_text().splitlines()
+    assert lines[0].endswith("characteristic_p90") and len(lines) == len(stats) + 1
+    pytest.importorskip("matplotlib")
+    assert cli.main(["summarize", str(pool_store), "--plot", str(tmp_path / "fig")]) == 0
+    assert sorted(p.name for p in (tmp_path / "fig").iterdir()) == [
+        f"impact_{t}_{q}.png" for t in ("H20_44", "HS20_44") for q in ("suspension", "tire")]
+
+
+def test_the_command_line_builds_a_sweep_from_options(fmus, tmp_path, capsys):
+    from harness import cli
+    args = ["sweep", "--out", str(tmp_path / "cli.db"), "--truck", "H20_44", "--road-class", "good",
+            "--seeds", "1,2", "--mph", "50", "--length", "15", "--workers", "1"]
+    assert cli.main(args + ["--dry-run"]) == 0
+    assert "2 runs, 0 already in" in capsys.readouterr().out
+    assert cli.main(args) == 0
+    assert "2 runs computed (0 failed)" in capsys.readouterr().out
+    assert cli.main(args[:2] + [str(tmp_path / "x.db"), "--truck", "H20_44"]) == 2
+    assert "roads" in capsys.readouterr().err
