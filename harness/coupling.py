@@ -176,6 +176,9 @@ def coupled_run(case: Case, bridge: dict | None = None, outputs: list[str] | Non
         raise ValueError(f"order must be one of {', '.join(ORDERS)}, got {order!r}")
     speed = Speed(tuple(zip(*case.speed_table))) if getattr(case, "speed_table", ()) else Speed(case.speed)
     n_steps = int(round(case.t_end / case.dt))
+    if bridge is not None:   # the FMU checks its parameters when initialization ends: say why now
+        with FMUInstance(fmu_path("Bridge"), "bridge", bridge) as probe:
+            probe.initialize()
     road = FMUInstance(fmu_path("RoadProfile"), "road", case.road_params)
     br = FMUInstance(fmu_path("Bridge"), "bridge", bridge) if bridge is not None else None
     truck = FMUInstance(fmu_path(case.truck), "truck", {**case.truck_params, "startPosition": case.start_position})

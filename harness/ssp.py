@@ -1,0 +1,496 @@
+"""Drop-in files for other tools: SSP packages, fmpy input CSVs, and runs of an ``.ssp``.
+
+* :func:`write_ssp` writes a System Structure and Parameterization package (SSP 1.0): a zip
+  with ``SystemStructure.ssd`` (the truck and road components, or truck and bridge, their
+  connectors and connections, the case's parameter values inline as an ``ssv:ParameterSet``
+  per component, the ``DefaultExperiment`` with the communication step for libcosim) and the
+  FMUs under ``resources/``. The SSD is validated against the SSP 1.0 schema that fmpy ships
+  before anything is written.
+* :func:`run_libcosim` runs such a package with libcosim (``libcosimpy``).
+* :func:`fmpy_parameter_set` turns the package's parameter bindings into the argument that
+  fmpy's basic SSP runner (``fmpy.ssp.simulation.simulate_ssp``) needs (it does not read them).
+* :func:`write_input_csv` writes the case's inputs for ``fmpy simulate --input-file``: the
+  truck's ``speed`` and ``wheel[i].zRoad`` (from roadgen at the wheel positions at constant
+  speed) and the road FMU's ``wheel[i].x``.
+
+``truck-impact ssp`` and ``truck-impact bridge`` (harness/coupling.py) are the commands.
+docs/drop-in.md says what works in which tool.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from . import TRUCKS
+from .cases import (FT, MPH, ROAD_CLASSES, SETTINGS, Case, bump_case, make_case, road_case,
+                    wheel_offsets)
+from .cli import UserError, ensure_fmus, nonnegative, parse_assignments, positive, write_atomic
+from .master import default_outputs, fmu_path
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+for _prefix, _uri in NS.items():   # libcosim matches the prefixes literally: keep these
+    ET.register_namespace(_prefix, _uri)
+SSD_NAME = "SystemStructure.ssd"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+TRUCK_RECORDED = ("tireForce", "suspensionForce")
+BRIDGE_RECORDED = ("midspan.deflection", "midspan.moment")
+
+
+def _q(tag: str) -> str:
+    prefix, name = tag.split(":")
+    return f"{{{NS[prefix]}}}{name}"
+
+
+def _el(parent, tag, **attrib):
+    return ET.SubElement(parent, _q(tag), {k: str(v) for k, v in attrib.items()})
+
+
+def _variables(fmu: Path) -> dict:
+    from fmpy import read_model_description
+    return {v.name: v for v in read_model_description(str(fmu)).modelVariables}
+
+
+def _literal(var, value) -> tuple[str, str]:
+    """(ssv element, value text) of a start value for an FMU variable."""
+    if var.type == "Real":
+        return "Real", repr(float(value))
+    if var.type in ("Integer", "Enumeration"):
+        if float(value) != int(float(value)):
+            raise ValueError(f"{var.name} is an Integer; got {value}")
+        return "Integer", str(int(float(value)))
+    if var.type == "Boolean":
+        if isinstance(value, str):
+            value = value.strip().lower() in ("1", "true", "yes", "on")
+        return "Boolean", "true" if bool(value) else "false"
+    return "String", str(value)
+
+
+# ---- the SSD ---------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class Component:
+    name: str
+    fmu: Path
+    connectors: list            # variable names
+    params: dict                # variable name -> start value
+
+    def element(self, parent):
+        vars_ = _variables(self.fmu)
+        c = _el(parent, "ssd:Component", name=self.name, type=FMU_TYPE,
+                source=f"resources/{self.fmu.name}")
+        conns = _el(c, "ssd:Connectors")
+        for n in self.connectors:
+            v = vars_[n]      # the kind is the FMI 2.0 causality (input, output, parameter)
+            _el(_el(conns, "ssd:Connector", name=n, kind=v.causality), f"ssc:{_literal(v, 0)[0]}")
+        if self.params:
+            unknown = [n for n in self.params if n not in vars_]
+            if unknown:
+                raise ValueError(f"{self.fmu.name} has no variable {unknown[0]!r}")
+            pv = _el(_el(_el(c, "ssd:ParameterBindings"), "ssd:ParameterBinding"), "ssd:ParameterValues")
+            ps = _el(pv, "ssv:ParameterSet", version="1.0", name=f"{self.name}Parameters")
+            plist = _el(ps, "ssv:Parameters")
+            for n, value in self.params.items():
+                kind, text = _literal(vars_[n], value)
+                _el(_el(plist, "ssv:Parameter", name=n), f"ssv:{kind}", value=text)
+        return c
+
+
+def system_components(case: Case, bridge: dict | None = None) -> tuple[list, list]:
+    """(components, connections) of a case: truck + road, or truck + bridge (flat road).
+    Connections are (start element, start connector, end element, end connector)."""
+    truck_fmu = fmu_path(case.truck)
+    nw = sum(1 for n in _variables(truck_fmu) if n.endswith(".zRoad"))
+    wheels = range(1, nw + 1)
+    if getattr(case, "speed_table", ()):
+        raise ValueError("an SSP holds start values: a speed that varies in time cannot be given")
+    truck_conns = [f"wheel[{i}].{q}" for q in ("x", "zRoad") + TRUCK_RECORDED for i in wheels]
+    truck = Component("truck", truck_fmu, truck_conns,
+                      {**case.truck_params, "startPosition": case.start_position, "speed": case.speed})
+    if bridge is None:
+        road = Component("road", fmu_path("RoadProfile"),
+                         [f"wheel[{i}].{q}" for q in ("x", "z") for i in wheels], case.road_params)
+        links = [("truck", f"wheel[{i}].x", "road", f"wheel[{i}].x") for i in wheels]
+        links += [("road", f"wheel[{i}].z", "truck", f"wheel[{i}].zRoad") for i in wheels]
+        return [truck, road], links
+    if case.road_params.get("kind", "psd") != "flat":
+        raise ValueError("an SSP with the bridge needs --road flat: an SSP 1.0 connection carries "
+                        "one output to one input, so the truck's wheel[i].zRoad cannot be the "
+                        "road's z plus the bridge's zDeck (truck-impact bridge adds them)")
+    br = Component("bridge", fmu_path("Bridge"),
+                   [f"wheel[{i}].{q}" for q in ("x", "force", "zDeck") for i in wheels]
+                   + list(BRIDGE_RECORDED), bridge)
+    links = [("truck", f"wheel[{i}].x", "bridge", f"wheel[{i}].x") for i in wheels]
+    links += [("truck", f"wheel[{i}].tireForce", "bridge", f"wheel[{i}].force") for i in wheels]
+    links += [("bridge", f"wheel[{i}].zDeck", "truck", f"wheel[{i}].zRoad") for i in wheels]
+    return [truck, br], links
+
+
+def system_description(case: Case, bridge: dict | None = None, name: str = "truckImpact") -> str:
+    """The SystemStructure.ssd text of a case."""
+    components, links = system_components(case, bridge)
+    root = ET.Element(_q("ssd:SystemStructureDescription"), {"version": "1.0", "name": name})
+    system = _el(root, "ssd:System", name=name,
+                 description=f"{case.truck} at {case.speed:g} m/s on road {dict(case.road)}")
+    elements = _el(system, "ssd:Elements")
+    for c in components:
+        c.element(elements)
+    conns = _el(system, "ssd:Connections")
+    for a, b, c, d in links:
+        _el(conns, "ssd:Connection", startElement=a, startConnector=b, endElement=c, endConnector=d)
+    exp = _el(root, "ssd:DefaultExperiment", startTime=0.0, stopTime=repr(case.t_end))
+    ann = _el(_el(exp, "ssd:Annotations"), "ssc:Annotation", type="com.opensimulationplatform")
+    _el(_el(ann, "osp:Algorithm"), "osp:FixedStepAlgorithm", baseStepSize=repr(case.dt))
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def schema_errors(ssd_text: str) -> list[str]:
+    """Errors of the SSD against the SSP 1.0 schema fmpy ships (empty: valid)."""
+    import fmpy.ssp
+    from lxml import etree
+    xsd = Path(fmpy.ssp.__file__).parent / "schema" / "SystemStructureDescription.xsd"
+    schema = etree.XMLSchema(file=str(xsd))
+    try:
+        ok = schema.validate(etree.fromstring(ssd_text.encode()))
+    except etree.XMLSyntaxError as exc:
+        return [f"not well-formed XML: {exc}"]
+    return [] if ok else [f"line {e.line}: {e.message}" for e in schema.error_log]
+
+
+def write_ssp(case: Case, path: str | Path, bridge: dict | None = None) -> Path:
+    """Write the .ssp of a case (validated first; written to a temporary name, then renamed)."""
+    path = Path(path)
+    text = system_description(case, bridge)
+    errors = schema_errors(text)
+    if errors:
+        raise ValueError("the SSD does not follow the SSP 1.0 schema: " + "; ".join(errors[:3]))
+    components, _ = system_components(case, bridge)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr(SSD_NAME, text)
+            for c in components:
+                z.write(c.fmu, f"resources/{c.fmu.name}")
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return path
+
+
+def read_ssd(ssp: str | Path) -> ET.Element:
+    with zipfile.ZipFile(ssp) as z:
+        return ET.fromstring(z.read(SSD_NAME))
+
+
+def default_experiment(ssp: str | Path) -> tuple[float, float]:
+    """(stopTime, baseStepSize) from the package's DefaultExperiment."""
+    exp = read_ssd(ssp).find("ssd:DefaultExperiment", NS)
+    step = exp.find("ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+    return float(exp.get("stopTime")), float(step.get("baseStepSize"))
+
+
+# ---- running a package -----------------------------------------------------------------
+
+def run_libcosim(ssp: str | Path, record: dict[str, list[str]], t_end: float | None = None):
+    """Run an .ssp with libcosim (``CosimExecution.from_ssp_file``; the step from the
+    package's annotation) and record variables of its components after every step.
+
+    Returns ``(t, {component: {name: array}})``, ``t`` the communication points after the
+    start (libcosim's first recorded values are those after its first step)."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.ERROR)
+    stop, dt = default_experiment(ssp)
+    t_end = stop if t_end is None else t_end
+    ex = CosimExecution.from_ssp_file(str(Path(ssp).resolve()))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    refs = {}
+    for comp, names in record.items():
+        index = ex.slave_index_from_instance_name(comp)
+        if index is None:
+            raise KeyError(f"{ssp}: no component {comp!r}")
+        by_name = {v.name.decode(): v.reference for v in ex.slave_variables(index)}
+        refs[comp] = (index, [by_name[n] for n in names])
+    n = int(round(t_end / dt))
+    data = {comp: np.empty((n, len(names))) for comp, names in record.items()}
+    for k in range(n):
+        ex.step(1)
+        for comp, (index, vrs) in refs.items():
+            data[comp][k] = obs.last_real_values(index, vrs)
+    t = (np.arange(n) + 1) * dt
+    return t, {comp: dict(zip(record[comp], data[comp].T)) for comp in record}
+
+
+def fmpy_parameter_set(ssp: str | Path, drop_default_strings: bool = True):
+    """The package's parameter bindings as the ``parameter_set`` of fmpy's SSP runner, which
+    does not apply the bindings itself: names prefixed with the component, values typed
+    (the runner sets Booleans as ``value != 0.0``, so the text "false" would read true).
+
+    fmpy's runner cannot set String variables; with ``drop_default_strings`` those equal to
+    the FMU's start value are left out (nothing to set), any other stays and makes the runner
+    fail."""
+    from fmpy import read_model_description
+    from fmpy.ssp.ssd import ParameterSet, read_ssd as fmpy_read_ssd
+    ssd = fmpy_read_ssd(str(ssp))
+    out = ParameterSet(name="fromBindings")
+    with tempfile.TemporaryDirectory() as tmp, zipfile.ZipFile(ssp) as z:
+        for comp in ssd.system.elements:
+            starts = {v.name: v.start for v in
+                      read_model_description(z.extract(comp.source, tmp)).modelVariables}
+            for binding in comp.parameterBindings:
+                for pset in binding.parameterValues:
+                    for p in pset.parameters:
+                        value = {"Real": float, "Integer": int,
+                                 "Boolean": lambda s: s.strip().lower() in ("1", "true")}.get(p.type, str)(p.value)
+                        if p.type == "String" and drop_default_strings and value == starts.get(p.name):
+                            continue
+                        p = dataclasses.replace(p) if dataclasses.is_dataclass(p) else p
+                        p.name, p.value = f"{comp.name}.{p.name}", value
+                        out.parameters.append(p)
+    return out
+
+
+# ---- fmpy simulate --input-file ------------------------------------------------------------
+
+def road_profile(road_params: dict):
+    """The roadgen profile of road FMU parameters (the FMU's start values fill the rest)."""
+    import roadgen
+    p = {n: v.start for n, v in _variables(fmu_path("RoadProfile")).items() if v.causality == "parameter"}
+    p.update(road_params)
+    kind = p["kind"]
+    if kind == "flat":
+        return roadgen.make_profile("flat")
+    if kind == "stepBump":
+        return roadgen.make_profile("stepBump", bump_height=float(p["bumpHeight"]),
+                                    bump_length=float(p["bumpLength"]), bump_position=float(p["bumpPosition"]))
+    if kind == "table":
+        return roadgen.make_profile("table", table=p["file"])
+    roughness = float(p["roughness"])
+    return roadgen.make_profile("psd", preset=p["roadClass"] or None, roughness=roughness or None,
+                                waviness=float(p["waviness"]), method=p["method"], seed=int(p["seed"]),
+                                length=float(p["length"]), spacing=float(p["spacing"]),
+                                coherence=float(p["coherence"]))
+
+
+def input_table(case: Case) -> tuple[list[str], np.ndarray]:
+    """(column names, rows) of the inputs of a case at its communication points: time,
+    speed, wheel[i].x (road FMU inputs) and wheel[i].zRoad (truck inputs; from roadgen,
+    odd wheels on the left track). Constant speed: x = startPosition + offset + v t."""
+    if getattr(case, "speed_table", ()):
+        raise ValueError("the input CSV is written for a constant speed")
+    offsets = wheel_offsets(case.truck, case.truck_params)
+    prof = road_profile(case.road_params)
+    n = int(round(case.t_end / case.dt))
+    t = np.arange(n + 1) * case.dt
+    x = case.start_position + offsets[None, :] + case.speed * t[:, None]
+    z = np.column_stack([prof.elevation(x[:, i], "left" if i % 2 == 0 else "right")
+                         for i in range(len(offsets))])
+    wheels = range(1, len(offsets) + 1)
+    names = ["time", "speed"] + [f"wheel[{i}].x" for i in wheels] + [f"wheel[{i}].zRoad" for i in wheels]
+    return names, np.column_stack([t, np.full(n + 1, case.speed), x, z])
+
+
+def write_input_csv(case: Case, path: str | Path) -> Path:
+    names, rows = input_table(case)
+    lines = [",".join(names)] + [",".join(repr(float(v)) for v in row) for row in rows]
+    write_atomic(Path(path), "\n".join(lines) + "\n")
+    return Path(path)
+
+
+# ---- the commands ------------------------------------------------------------------------
+
+def add_case_options(p, road_default="psd"):
+    p.add_argument("--truck", choices=TRUCKS, default="HS20_44")
+    p.add_argument("--road", choices=("flat", "bump", "psd"), default=road_default)
+    p.add_argument("--road-class", default="good", help=f"{', '.join(ROAD_CLASSES)} or ISO 8608 A-H")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--method", choices=("filter", "harmonic"), default="filter")
+    p.add_argument("--bump-height", type=positive("--bump-height"), help="m (default: the paper's)")
+    p.add_argument("--speed", type=positive("--speed"), help="m/s")
+    p.add_argument("--mph", type=positive("--mph"), help="speed in mph")
+    p.add_argument("--damping", type=nonnegative("--damping"), help="suspension damping ratio (0.1)")
+    p.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
+    p.add_argument("--dt", type=positive("--dt"), help="communication step, s")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="truck FMU parameter")
+    p.add_argument("--road-set", action="append", metavar="NAME=VALUE", help="road FMU parameter")
+
+
+def case_from_args(a, length: float | None = None) -> Case:
+    """The harness's case for the options of add_case_options (as `truck-impact run`)."""
+    truck = parse_assignments(a.set, "--set")
+    road_set = parse_assignments(a.road_set, "--road-set")
+    if a.damping is not None:
+        truck["dampingRatio"] = a.damping
+    speed = a.speed or (a.mph * MPH if a.mph else None)
+    if speed is None:
+        raise ValueError("give the speed with --speed (m/s) or --mph")
+    dt = a.dt or SETTINGS[a.setting]["dt"]
+    truck.setdefault("solverStep", min(SETTINGS[a.setting]["solverStep"], dt))
+    if a.road == "bump":
+        c = bump_case(a.truck, speed, truck.get("dampingRatio", 0.1), a.setting, truck, height=a.bump_height)
+        return dataclasses.replace(make_case(a.truck, speed, {**c.road_params, **road_set}, c.truck_params,
+                                             c.t_end, dt, 0.0), road_rate=c.road_rate)
+    if a.road == "flat":
+        return make_case(a.truck, speed, {"kind": "flat", **road_set}, truck, (length or 100.0) / speed, dt)
+    iso = len(a.road_class) == 1
+    if a.road_class not in ROAD_CLASSES and not iso:
+        raise ValueError(f"unknown road class {a.road_class!r}; expected one of "
+                        f"{', '.join(ROAD_CLASSES)} or an ISO 8608 class A-H")
+    c = road_case(a.truck, speed, "good" if iso else a.road_class, a.seed, a.setting, truck, a.method)
+    return make_case(a.truck, speed, {**c.road_params, "roadClass": a.road_class, **road_set},
+                     c.truck_params, (length or 800 * FT) / speed, dt, c.start_position)
+
+
+def bridge_case(a, speed: float | None = None) -> tuple[Case, dict]:
+    """The case and bridge parameters of a crossing (--approach, --span, --bridge-set), at
+    the options' speed or at ``speed``."""
+    from .coupling import BRIDGE_DEFAULTS, crossing
+    bridge = {**BRIDGE_DEFAULTS, **parse_assignments(a.bridge_set, "--bridge-set")}
+    if a.span is not None:
+        bridge["span"] = a.span
+    span = float(bridge.get("span", _variables(fmu_path("Bridge"))["span"].start))
+    c = case_from_args(a)
+    if speed is not None:
+        c = dataclasses.replace(c, speed=float(speed))
+    c, start = crossing(c, wheel_offsets(c.truck, c.truck_params), a.approach, span)
+    bridge["startPosition"] = start
+    return c, bridge
+
+
+def add_bridge_options(p):
+    p.add_argument("--span", type=positive("--span"), help="m (bridge FMU default 25)")
+    p.add_argument("--approach", type=nonnegative("--approach"), default=30.0,
+                   help="distance from the front wheel at t = 0 to the bridge's left support, m (30)")
+    p.add_argument("--bridge-set", action="append", metavar="NAME=VALUE",
+                   help="bridge FMU parameter (default staticCorrection=1)")
+
+
+def fmpy_commands(case: Case, input_csv: str | Path, prefix: str = "fmpy") -> list[list[str]]:
+    """The ``fmpy simulate`` command lines (truck, then road FMU) that play back the input
+    CSV of a case: the communication step is the output interval, the case's parameters are
+    the start values; the forces (the truck) and elevations (the road) under the truck's
+    wheels to ``<input>.truck.csv`` and ``<input>.road.csv``."""
+    n = int(round(case.t_end / case.dt))
+    common = ["--input-file", str(input_csv), "--output-interval", repr(case.dt),
+              "--stop-time", repr(round(n * case.dt, 12))]
+    stem = str(Path(input_csv).with_suffix(""))
+    nw = len(wheel_offsets(case.truck, case.truck_params))
+    out = []
+    for fmu, params, role, outputs in (
+            (case.truck, {**case.truck_params, "startPosition": case.start_position}, "truck",
+             default_outputs(nw)),
+            ("RoadProfile", case.road_params, "road", [f"wheel[{i}].z" for i in range(1, nw + 1)])):
+        values = [str(x) for k, v in params.items() for x in (k, v)]
+        out.append([prefix, "simulate", str(fmu_path(fmu)), *common, "--start-values", *values,
+                    "--output-variables", *outputs, "--output-file", f"{stem}.{role}.csv"])
+    return out
+
+
+def cmd_ssp(a) -> int:
+    import shlex
+    if not a.out and not a.input_csv:
+        raise ValueError("give --out FILE.ssp and/or --input-csv FILE.csv")
+    ensure_fmus(("H20_44", "HS20_44", "RoadProfile", "Bridge"))
+    if a.bridge:
+        case, bridge = bridge_case(a)
+    else:
+        case, bridge = case_from_args(a, a.length), None
+    if a.out:
+        write_ssp(case, a.out, bridge)
+    if a.input_csv:
+        write_input_csv(case, a.input_csv)
+    print(f"{case.truck} at {case.speed:.3f} m/s ({case.speed / MPH:.1f} mph), road {dict(case.road)}, "
+          f"{case.t_end:.3f} s at dt = {case.dt:g} s")
+    if a.out:
+        parts = "truck + bridge (flat road)" if bridge is not None else "truck + road"
+        print(f"SSP ({parts}): {a.out}  (SSD valid against the SSP 1.0 schema)")
+    if a.input_csv:
+        print(f"inputs for fmpy simulate: {a.input_csv}  (time, speed, wheel[i].x, wheel[i].zRoad)")
+        for cmd in fmpy_commands(case, a.input_csv):
+            print("  " + shlex.join(cmd))
+    return 0
+
+
+def cmd_bridge(a) -> int:
+    from .coupling import coupled_run
+    ensure_fmus(("H20_44", "HS20_44", "RoadProfile", "Bridge"))
+    case, bridge = bridge_case(a)
+    res = coupled_run(case, bridge)
+    p = res.bridge_params
+    static = res.static_midspan()
+    refs = [("static influence line", static)]
+    if a.crawl:
+        crawl = coupled_run(*bridge_case(a, a.crawl))
+        refs.append((f"crawl run at {a.crawl:g} m/s", crawl.maxima()))
+    dyn = res.maxima()
+    print(f"{case.truck} at {case.speed:.3f} m/s ({case.speed / MPH:.1f} mph), road {dict(case.road)}, "
+          f"dt = {case.dt:g} s")
+    print(f"bridge: simply supported span {p['span']:g} m from x = {p['startPosition']:g} m, "
+          f"EI = {p['flexuralRigidity']:.4g} N.m2, m = {p['massPerLength']:g} kg/m, "
+          f"f1 = {p['f1']:.3f} Hz, damping {p['dampingRatio']:g}, {p['modes']} modes, "
+          f"static correction {'on' if p['staticCorrection'] else 'off'}")
+    print(f"{'mid-span':<16} {'dynamic max':>12} {'reference':>12} {'amplification':>14}  reference")
+    for label, ref in refs:
+        print(f"{'deflection mm':<16} {dyn[0] * 1e3:12.4f} {ref[0] * 1e3:12.4f} {dyn[0] / ref[0]:14.4f}  {label}")
+        print(f"{'moment kN.m':<16} {dyn[1] / 1e3:12.2f} {ref[1] / 1e3:12.2f} {dyn[1] / ref[1]:14.4f}  {label}")
+    if a.out:
+        cols = [res.truck.t, res.bridge.data, res.truck.data]
+        names = ["time"] + res.bridge.names + res.truck.names
+        lines = [",".join(names)] + [",".join(repr(float(v)) for v in row) for row in np.column_stack(cols)]
+        write_atomic(Path(a.out), "\n".join(lines) + "\n")
+        print(f"histories: {a.out}")
+    return 0
+
+
+def _one_line_errors(cmd):
+    """harness.cli.main reports ValueError in one line (UserError too, unless cli runs as
+    __main__, where its UserError is another class)."""
+    def run(a):
+        try:
+            return cmd(a)
+        except UserError as exc:
+            raise ValueError(str(exc)) from None
+    return run
+
+
+def add_subcommands(sub):
+    """`truck-impact ssp` and `truck-impact bridge` (called by harness.cli.parser)."""
+    s = sub.add_parser("ssp", help="an SSP package (.ssp) of a case for libcosim and other SSP "
+                       "tools, and/or the case's inputs as a CSV for fmpy simulate")
+    add_case_options(s)
+    s.add_argument("--length", type=positive("--length"), help="run length, m (psd: 800 ft, flat: 100)")
+    s.add_argument("--bridge", action="store_true", help="truck + bridge FMU instead of the road "
+                   "(needs --road flat); with --approach, --span, --bridge-set")
+    add_bridge_options(s)
+    s.add_argument("--out", help="the .ssp to write")
+    s.add_argument("--input-csv", help="also write the inputs for fmpy simulate --input-file")
+    s.set_defaults(func=_one_line_errors(cmd_ssp))
+
+    b = sub.add_parser("bridge", help="truck + road + bridge FMU: the bridge's dynamic amplification "
+                       "of mid-span deflection and moment")
+    add_case_options(b)
+    add_bridge_options(b)
+    b.add_argument("--crawl", type=positive("--crawl"), help="also run the crossing at this crawl "
+                   "speed (m/s) as a reference")
+    b.add_argument("--out", help="write the mid-span and force histories to this CSV")
+    b.set_defaults(func=_one_line_errors(cmd_bridge))
+
+
+__all__ = ["write_ssp", "fmpy_commands", "system_description", "schema_errors", "run_libcosim", "fmpy_parameter_set",
+           "write_input_csv", "input_table", "road_profile", "case_from_args", "add_subcommands"]
