@@ -273,6 +273,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true")
     p.set_defaults(func=cmd_paper)
 
+    from . import sweep  # sweep, summarize: Monte-Carlo campaigns (docs/sweeps.md)
+    sweep.add_subcommands(sub)
+
     from . import ssp  # ssp, bridge: SSP packages, fmpy inputs, truck + road + bridge (docs/drop-in.md)
     ssp.add_subcommands(sub)
     return ap
