@@ -1,0 +1,108 @@
+"""Truck + road + bridge in the harness (harness/coupling.py, `truck-impact bridge`).
+
+The closed forms are restated here from the beam tables, independently of harness/coupling.py
+and of the bridge FMU: mid-span deflection of a simply supported beam under a point load P at
+a <= L/2 from a support, P a (3 L^2 - 4 a^2) / (48 EI), and mid-span moment P a / 2.
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import numpy as np
+import pytest
+
+from harness.cases import MPH, bump_case, make_case, road_case, run_case, wheel_offsets
+from harness.cli import main
+from harness.coupling import coupled_run, crossing, static_midspan
+
+L, EI = 25.0, 3.0e10        # the bridge FMU's defaults (fmu_src/Bridge/spec.py)
+PAPER = {"dampingRatio": 0.1, "solverStep": 0.005}
+
+
+def midspan_formula(positions, forces, span=L, ei=EI):
+    w = m = 0.0
+    for x, p in zip(positions, forces):
+        if 0.0 <= x <= span:
+            a = min(x, span - x)
+            w += p * a * (3 * span ** 2 - 4 * a ** 2) / (48 * ei)
+            m += p * a / 2
+    return w, m
+
+
+def test_without_bridge_it_is_the_master(fmus):
+    """The coupling's road function reproduces harness.master.run's own road coupling."""
+    for case in (dataclasses.replace(road_case("HS20_44", 55 * MPH, "good", 1), t_end=2.0),
+                 bump_case("H20_44", 20 * MPH, 0.1)):
+        ref = run_case(case, keep_history=True).history
+        got = coupled_run(case).truck
+        assert got.names == ref.names
+        assert np.max(np.abs(got.data - ref.data)) < 1e-12 * np.max(np.abs(ref.data))
+
+
+def test_static_midspan_closed_forms():
+    P = 1.0e5
+    w, m = static_midspan(L, EI, [0.0], [P])                         # one load crossing
+    assert w == pytest.approx(P * L ** 3 / (48 * EI), rel=1e-12)
+    assert m == pytest.approx(P * L / 4, rel=1e-12)
+    # two equal loads 4 m apart: the moment peaks with one of them at mid-span
+    w2, m2 = static_midspan(L, EI, [0.0, -4.0], [P, P])
+    assert m2 == pytest.approx(P * L / 4 + P * (L / 2 - 4) / 2, rel=1e-12)
+    assert w2 == pytest.approx(max(midspan_formula([s, s - 4], [P, P])[0]
+                                   for s in np.linspace(0, L + 4, 29001)), rel=1e-6)
+
+
+@pytest.mark.parametrize("truck", ["H20_44", "HS20_44"])
+def test_parked_truck_on_the_deck(fmus, truck):
+    """A truck parked about mid-span, bridge in static equilibrium (staticStart, the
+    initialization fixed point): mid-span deflection = the beam formula under its own tire
+    forces at its wheel positions, within 1 % (10 modes: measured 1e-4), and nothing moves."""
+    off = wheel_offsets(truck, PAPER)
+    n = len(off)
+    case = make_case(truck, 0.0, {"kind": "flat"}, PAPER, 0.5, 0.005, L / 2 - off.min() / 2)
+    names = [f"wheel[{i}].tireForce" for i in range(1, n + 1)] + [f"wheel[{i}].x" for i in range(1, n + 1)]
+    res = coupled_run(case, {"staticStart": True}, outputs=names)
+    forces, x = res.truck.data[-1, :n], res.truck.data[-1, n:]
+    w_ref = midspan_formula(x, forces)[0]
+    w = res.bridge["midspan.deflection"]
+    print(f"{truck} parked: mid-span {w[-1] * 1e3:.5f} mm, beam formula {w_ref * 1e3:.5f} mm "
+          f"({w[-1] / w_ref - 1:+.2e})")
+    assert abs(w[-1] / w_ref - 1) < 0.01
+    assert np.ptp(w) < 1e-6 * w_ref and np.ptp(res.truck.data[:, :n], axis=0).max() < 1e-6 * forces.max()
+    assert forces.sum() == pytest.approx(res.static_loads.sum(), rel=1e-6)  # the deck carries the weight
+
+
+def test_crawl_speed_amplification_is_one(fmus):
+    """At 1 m/s over a flat road the bridge sees the static influence line: amplification of
+    the mid-span deflection and moment within 1 % of 1 (measured 1.0002)."""
+    case = make_case("H20_44", 1.0, {"kind": "flat"}, PAPER, 1.0, 0.005)
+    case, start = crossing(case, wheel_offsets("H20_44", PAPER), 1.0, L)
+    res = coupled_run(case, {"startPosition": start, "staticCorrection": True})
+    amp = res.amplification()
+    print(f"H20-44 crawling at 1 m/s: amplification {amp[0]:.5f} (deflection), {amp[1]:.5f} (moment)")
+    assert abs(amp[0] - 1) < 0.01 and abs(amp[1] - 1) < 0.01
+
+
+def test_crossing_at_speed_amplifies(fmus):
+    case = make_case("HS20_44", 20.0, {"kind": "flat"}, PAPER, 1.0, 0.005)
+    case, start = crossing(case, wheel_offsets("HS20_44", PAPER), 5.0, L)
+    gs = coupled_run(case, {"startPosition": start, "staticCorrection": True})
+    held = coupled_run(case, {"startPosition": start, "staticCorrection": True}, interpolate=False)
+    amp = gs.amplification()
+    assert 1.0 < amp[0] < 1.3 and 1.0 < amp[1] < 1.3
+    # held inputs (no position derivative to the bridge, no secant to the truck): within 0.5 %
+    assert np.allclose(held.maxima(), gs.maxima(), rtol=5e-3)
+
+
+def test_bridge_command(fmus, capsys):
+    assert main(["bridge", "--truck", "HS20_44", "--mph", "55", "--road-class", "good"]) == 0
+    out = capsys.readouterr().out
+    print(out)
+    rows = re.findall(r"^(deflection mm|moment kN\.m)\s+(\S+)\s+(\S+)\s+(\S+)\s+static influence line$",
+                      out, re.M)
+    assert [r[0] for r in rows] == ["deflection mm", "moment kN.m"]
+    for _, dyn, ref, amp in rows:
+        assert float(amp) == pytest.approx(float(dyn) / float(ref), abs=2e-4)
+        assert 1.0 < float(amp) < 1.5
+    assert main(["bridge", "--mph", "55", "--bridge-set", "modes=0"]) == 2
+    assert "modes" in capsys.readouterr().err
