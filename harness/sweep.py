@@ -528,9 +528,9 @@ def _resolve_fmus(source: tuple) -> Path:
 
 
 class FmuPlugin(WorkerPlugin):
-    """Carries the .fmu files (bytes, ~170 kB) to every Dask worker: the scheduler keeps the
-    plugin and sets it up on each worker that joins, restarted workers included; it writes
-    the files into the worker's local directory under their content hash."""
+    """Carries the sweep's .fmu files (bytes, ~45 kB each) to every Dask worker: the
+    scheduler keeps the plugin and sets it up on each worker that joins, restarted workers
+    included; it writes the files into the worker's local directory under their content hash."""
 
     def __init__(self, files: dict[str, bytes]):
         self.files = files
@@ -615,30 +615,30 @@ class _Dask:
     workers died ``distributed.scheduler.allowed-failures`` times (KilledWorker) is split into
     single runs, and a single run that kills its worker is stored as failed."""
 
-    def __init__(self, scheduler: str | None, workers: int, fmu_dir: Path, client=None,
+    def __init__(self, scheduler: str | None, workers: int, fmu_dir: Path, models: list[str], client=None,
                  share_dir: bool = False):
         from distributed import Client, LocalCluster, as_completed
-        self.cluster = None
-        if client is None:
-            if scheduler == "local":
-                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                            host="127.0.0.1", dashboard_address="127.0.0.1:0")
-                client = Client(self.cluster)
+        self.cluster, self.client, self.own_client, self.futures = None, client, client is None, None
+        try:
+            if client is None:
+                if scheduler == "local":
+                    self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                                host="127.0.0.1", dashboard_address="127.0.0.1:0")
+                    self.client = Client(self.cluster)
+                else:
+                    self.client = Client(scheduler, timeout="30s")
+            self.futures = as_completed(loop=self.client.loop)
+            self.name = f"Dask {'LocalCluster' if self.cluster else self.client.scheduler.address}"
+            if share_dir:
+                self.source = ("dir", str(fmu_dir))
             else:
-                client = Client(scheduler, timeout="30s")
-            self.own_client = True
-        else:
-            self.own_client = False
-        self.client = client
-        self.name = f"Dask {'LocalCluster' if self.cluster else client.scheduler.address}"
-        if share_dir:
-            self.source = ("dir", str(fmu_dir))
-        else:
-            plugin = FmuPlugin({p.name: p.read_bytes() for p in sorted(Path(fmu_dir).glob("*.fmu"))})
-            client.register_plugin(plugin, name=f"truck-impact-fmus-{plugin.digest[:16]}")
-            self.source = ("bundle", plugin.digest)
-        self.workers = max(1, sum(client.nthreads().values()))
-        self.futures = as_completed()
+                plugin = FmuPlugin({f"{m}.fmu": (Path(fmu_dir) / f"{m}.fmu").read_bytes() for m in models})
+                self.client.register_plugin(plugin, name=f"truck-impact-fmus-{plugin.digest[:16]}")
+                self.source = ("bundle", plugin.digest)
+            self.workers = max(1, sum(self.client.nthreads().values()))
+        except BaseException:
+            self.close(cancel=False)
+            raise
 
     def submit(self, chunk):
         fut = self.client.submit(run_chunk, chunk, self.source, pure=False)
@@ -657,9 +657,9 @@ class _Dask:
 
     def close(self, cancel: bool):
         try:
-            if cancel:
+            if cancel and self.futures is not None:
                 self.client.cancel(list(self.futures.futures))
-            if self.own_client:
+            if self.own_client and self.client is not None:
                 self.client.close()
         finally:
             if self.cluster is not None:
@@ -708,7 +708,7 @@ def run_sweep(spec: dict, store: str | Path, scheduler: str | None = None, worke
             report.seconds = time.perf_counter() - t0
             return report
         backend = (_Pool(workers, fmu_dir) if scheduler is None and client is None else
-                   _Dask(scheduler, workers, fmu_dir, client, share_fmu_dir))
+                   _Dask(scheduler, workers, fmu_dir, [*spec["trucks"], ROAD], client, share_fmu_dir))
         report.backend = backend.name
         size = chunk or max(1, min(16, math.ceil(len(todo) / (4 * backend.workers))))
         say(f"sweep {spec['name']}: {len(runs)} runs, {report.stored_before} already stored, "
@@ -936,7 +936,10 @@ def cmd_sweep(a) -> int:
     if a.dry_run:
         norm = normalize(spec, fmu_dir)
         runs = expand(norm, fmu_dir)
-        have = Store(a.out, readonly=True).ids() if Path(a.out).is_file() else set()
+        have = set()
+        if Path(a.out).is_file():
+            with Store(a.out, readonly=True) as db:
+                have = db.ids()
         print(json.dumps(norm, indent=2))
         print(f"{len(runs)} runs, {sum(r.run_id in have for r in runs)} already in {a.out}")
         return 0

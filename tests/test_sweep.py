@@ -148,8 +148,10 @@ def test_a_rerun_computes_nothing_and_stores_nothing_twice(pool_store):
 
 
 def test_a_local_cluster_gives_the_numbers_of_the_process_pool(cluster, pool_store, tmp_path):
+    """2 worker processes, one thread each, on loopback; reached by its address as
+    `--scheduler tcp://HOST:PORT` reaches a cluster; the FMUs shipped by the plugin."""
     path = tmp_path / "dask.db"
-    rep = run_sweep(SMALL, path, client=cluster, progress=False, chunk=3)
+    rep = run_sweep(SMALL, path, scheduler=cluster.scheduler.address, progress=False, chunk=3)
     assert rep.computed == rep.total and rep.failed == 0 and rep.backend.startswith("Dask")
     pool, dask = results(pool_store), results(path)
     assert pool.keys() == dask.keys()
@@ -157,6 +159,15 @@ def test_a_local_cluster_gives_the_numbers_of_the_process_pool(cluster, pool_sto
         assert pool[rid] == dask[rid], rid            # every stored double, bit for bit
     with Store(path, readonly=True) as db:           # the work was shared by both workers
         assert len({r["worker"] for r in db.rows()}) == 2
+
+
+def test_workers_can_read_the_fmus_from_a_shared_path(cluster, pool_store, tmp_path, fmus):
+    spec = {**SMALL, "trucks": ["H20_44"], "roads": [{"kind": "bump"}]}
+    path = tmp_path / "shared.db"
+    rep = run_sweep(spec, path, client=cluster, progress=False, fmu_dir=fmus["H20_44"].parent, share_fmu_dir=True)
+    assert rep.computed == rep.total == 4
+    pool, shared = results(pool_store), results(path)
+    assert all(shared[rid] == pool[rid] for rid in shared)
 
 
 def test_a_failed_run_is_recorded_and_the_sweep_goes_on(fmus, tmp_path):
@@ -225,9 +236,14 @@ def _alive(pid: int) -> bool:
     return True
 
 
-@pytest.mark.parametrize("scheduler", [None, "local"])
-def test_the_client_killed_mid_sweep_then_rerun_stores_every_run_once(fmus, tmp_path, scheduler):
-    pytest.importorskip("distributed") if scheduler else None
+@pytest.mark.parametrize("scheduler, sig", [(None, signal.SIGKILL), ("local", signal.SIGKILL),
+                                            (None, signal.SIGINT)],
+                         ids=["pool-SIGKILL", "LocalCluster-SIGKILL", "pool-SIGINT"])
+def test_the_client_killed_mid_sweep_then_rerun_stores_every_run_once(fmus, tmp_path, scheduler, sig):
+    """SIGKILL of the client alone (kill -9); SIGINT to its whole process group (Ctrl-C in a
+    terminal)."""
+    if scheduler:
+        pytest.importorskip("distributed")
     spec = _write_spec(tmp_path / "kill.toml", KILL)
     path = tmp_path / "store.db"
     cmd = [sys.executable, "-m", "harness.cli", "sweep", str(spec), "--out", str(path), "--workers", "2",
@@ -248,8 +264,13 @@ def test_the_client_killed_mid_sweep_then_rerun_stores_every_run_once(fmus, tmp_
                 break
             time.sleep(0.02)
         assert proc.poll() is None, proc.stdout.read()
-        os.kill(proc.pid, signal.SIGKILL)             # kill -9 of the client alone
-        proc.wait(10)
+        if sig == signal.SIGKILL:
+            os.kill(proc.pid, signal.SIGKILL)         # kill -9 of the client alone
+            proc.wait(10)
+        else:
+            os.killpg(proc.pid, signal.SIGINT)        # Ctrl-C: the client and its workers
+            assert proc.wait(20) == 130
+            assert "interrupted: every finished run is in" in proc.stdout.read()
         first = results(path)
         assert 20 <= len(first) < 200
         # the client's workers end by themselves (nobody is left to shut them down)
