@@ -675,6 +675,7 @@ class SweepReport:
     failed: int         # of those, failed
     seconds: float
     backend: str
+    resubmitted: int = 0  # tasks run again after their worker was lost
 
     @property
     def rate(self) -> float:
@@ -733,6 +734,7 @@ def run_sweep(spec: dict, store: str | Path, scheduler: str | None = None, worke
                     else:
                         for sub in ([[p] for p in part] if backend.split_on_loss() else [part]):
                             tasks[backend.submit(sub)] = sub
+                            report.resubmitted += 1
                         continue
                 else:
                     rows = fut.result()

@@ -219,6 +219,56 @@ def _fmu_bundles(dask_worker):
     return sorted(p.name for p in (Path(dask_worker.local_directory) / FMU_CACHE).glob("*/*.fmu"))
 
 
+class Poison:
+    """A parameter value that kills the process that reads it: a run that kills its worker
+    (as a crashing FMU would)."""
+
+    def __float__(self):
+        os._exit(3)
+
+
+def poisoned(monkeypatch, k: int):
+    """Make run k of every expansion kill its worker (the client keeps its id and labels)."""
+    import dataclasses
+    import harness.sweep as sweep
+    original = sweep.expand
+
+    def expand_poisoned(spec, fmu_dir=None):
+        runs = original(spec, fmu_dir)
+        bad = runs[k]
+        runs[k] = dataclasses.replace(bad, case=dataclasses.replace(bad.case, params=bad.case.params + (("axle[1].mass", Poison()),)))
+        return runs
+    monkeypatch.setattr(sweep, "expand", expand_poisoned)
+    return original(normalize(KILL))[k].run_id
+
+
+def test_a_run_that_kills_its_worker_is_stored_as_failed_the_others_run(fmus, tmp_path, monkeypatch):
+    """Dask: the task dies with its workers (KilledWorker; allowed-failures = 0 here, and
+    worker-saturation = 1 so that a worker holds only the task it runs) and is split into
+    single runs; the poisoned one is stored as failed, the rest as ok."""
+    distributed = pytest.importorskip("distributed")
+    import dask
+    bad = poisoned(monkeypatch, 37)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                          "distributed.scheduler.worker-saturation": 1.0}):
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                      dashboard_address="127.0.0.1:0") as c, distributed.Client(c) as client:
+            rep = run_sweep(KILL, tmp_path / "poison.db", client=client, progress=False, chunk=8)
+    assert rep.computed == rep.total == 200 and rep.failed == 1 and rep.resubmitted >= 8
+    with Store(tmp_path / "poison.db", readonly=True) as db:
+        (row,) = db.rows("WHERE status = 'failed'")
+        assert row["run_id"] == bad and "the worker died running it: KilledWorker" in row["error"]
+    assert len(results(tmp_path / "poison.db")) == 200
+
+
+def test_the_process_pool_stops_after_three_broken_pools_keeping_what_finished(fmus, tmp_path, monkeypatch):
+    poisoned(monkeypatch, 150)
+    with pytest.raises(RuntimeError, match="worker processes died 4 times; the runs stored so far are kept"):
+        run_sweep(KILL, tmp_path / "pool.db", workers=2, progress=False, chunk=8)
+    n = len(results(tmp_path / "pool.db"))
+    assert 0 < n < 200
+
+
 def _write_spec(path: Path, spec: dict) -> Path:
     lines = [f'name = "{spec["name"]}"', f'trucks = {json.dumps(spec["trucks"])}', f'seeds = "{spec["seeds"]}"',
              f'speeds_mph = {json.dumps(spec["speeds_mph"])}', f'length = {spec["length"]}', ""]
