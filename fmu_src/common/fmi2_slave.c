@@ -633,7 +633,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         LOG_ERROR(s, "fmi2DeSerializeFMUstate: NULL argument");
         return fmi2Error;
     }
-    const char *in = serializedState, *end = serializedState + size - sizeof(uint64_t);
+    const char *in = serializedState, *end;
     uint32_t n;
     uint64_t sum;
     size_t head = sizeof MAGIC + sizeof MODEL_GUID + sizeof n;
@@ -647,6 +647,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                   "%zu expected)", size, head + sizeof(SlaveData) + sizeof sum);
         return fmi2Error;
     }
+    end = serializedState + size - sizeof sum; /* the strings end where the checksum begins */
     memcpy(&n, in + sizeof MAGIC + sizeof MODEL_GUID, sizeof n);
     if (n != sizeof(SlaveData)) {
         LOG_ERROR(s, "fmi2DeSerializeFMUstate: state size %u, expected %zu", n, sizeof(SlaveData));
