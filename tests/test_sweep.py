@@ -99,6 +99,10 @@ def test_example_sweep_files_load(fmus):
     for f in files:
         spec = normalize(load_spec(f))
         assert len(expand(spec)) > 0, f
+    import re
+    import tomllib
+    block = re.search(r"```toml\n(.*?)```", (ROOT / "docs" / "sweeps.md").read_text(), re.S).group(1)
+    normalize(tomllib.loads(block))                  # the documented example is a valid spec
 
 
 @pytest.mark.parametrize("change, message", [
