@@ -5,6 +5,30 @@
 
 #include "slave.h"
 
+/* road_core names its parameters as in C (preset, bump_height, ...): say the FMU's names. */
+static void fmu_names(const char *in, char *out, size_t n) {
+    static const char *map[][2] = {{"preset", "roadClass"}, {"bump_height", "bumpHeight"},
+                                   {"bump_length", "bumpLength"}, {"bump_position", "bumpPosition"},
+                                   {"table file", "file"}};
+    size_t k = 0;
+    while (*in && k + 1 < n) {
+        int done = 0;
+        for (size_t m = 0; m < sizeof map / sizeof *map && !done; m++) {
+            size_t len = strlen(map[m][0]);
+            if (strncmp(in, map[m][0], len) == 0) {
+                size_t r = strlen(map[m][1]);
+                if (k + r + 1 >= n) break;
+                memcpy(out + k, map[m][1], r);
+                k += r;
+                in += len;
+                done = 1;
+            }
+        }
+        if (!done) out[k++] = *in++;
+    }
+    out[k] = '\0';
+}
+
 static void evaluate(Slave *s, double h) {
     for (int i = 1; i <= N_WHEELS; i++) {
         double x = s->d.r[R_wheel_x(i)] + s->d.dr[R_wheel_x(i)] * h, slope = 0;
@@ -50,8 +74,10 @@ fmi2Status model_initialize(Slave *s) {
     int rc = road_build(&p, &s->res.profile, NULL, NULL, err, sizeof err);
     road_table_free(&table);
     if (rc != ROAD_OK) {
+        char msg[2 * ROAD_ERRLEN];
         road_free(&s->res.profile);
-        LOG_ERROR(s, "initialization: %s", err);
+        fmu_names(err, msg, sizeof msg);
+        LOG_ERROR(s, "initialization: %s", msg);
         return fmi2Error;
     }
     s->res.built = 1;
