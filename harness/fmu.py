@@ -5,7 +5,6 @@ arrays allocated once, so a communication step costs one ctypes call per directi
 """
 from __future__ import annotations
 
-import ctypes
 import shutil
 import tempfile
 import threading
@@ -16,7 +15,6 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2StepFinishedTYPE,
                        fmi2Real, fmi2ValueReference, fmi2Integer, fmi2Boolean, calloc, free)
-from fmpy.logging import addLoggerProxy
 
 
 class FMUError(RuntimeError):
@@ -71,7 +69,9 @@ class FMUInstance:
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks.stepFinished = fmi2StepFinishedTYPE()
-        addLoggerProxy(ctypes.byref(self._callbacks))  # formats printf-style messages natively
+        # No fmpy.logging.addLoggerProxy: it keeps one logger for the whole process, so the
+        # messages of every instance would reach the last one made. Our FMUs pass the whole
+        # message (with '%' doubled, as the logger's format string); undo that here.
         self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
         self._do_step = self._fmu._functions["fmi2DoStep"]
         self.time = 0.0
@@ -81,7 +81,7 @@ class FMUInstance:
 
     # ---- logging and errors --------------------------------------------------------
     def _log(self, env, instance, status, category, message):
-        self.messages.append(message.decode(errors="replace"))
+        self.messages.append(message.decode(errors="replace").replace("%%", "%"))
 
     def _raise(self, what, since=0):
         log = "; ".join(self.messages[since:]) or "the FMU reported an error"

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import ctypes
 import dataclasses
 import hashlib
 import io
@@ -40,7 +39,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from fmpy.logging import addLoggerProxy
 
 from . import TRUCKS
 from .batch import Progress, default_workers
@@ -428,17 +426,8 @@ class Runner:
             inst.messages = self.messages
         else:
             inst._call("reset", inst._fmu.reset)
-        self._route_log(inst)
         inst.set(params)
         return inst
-
-    @staticmethod
-    def _route_log(inst: FMUInstance):
-        """fmpy's native logger proxy holds one Python logger for the whole process (the last
-        instance's made): point it at one of ours, whose list every instance here shares, so
-        an FMU's message reaches the error of its run whatever was instantiated in between."""
-        inst._callbacks.logger = inst._logger
-        addLoggerProxy(ctypes.byref(inst._callbacks))
 
     def drop(self):
         """Free every instance (after a failed run: the next run starts from fresh ones)."""

@@ -173,3 +173,22 @@ def test_outputs_readable_in_initialization_mode(fmus):
         inst.set({"wheel[3].zRoad": 0.01})  # changes the equilibrium: recomputed at exit
         inst._fmu.exitInitializationMode()
         assert inst.get("axle[2].suspensionForce") > 0
+
+
+def test_each_instance_gets_its_own_messages(fmus):
+    """An error of one instance is reported by that instance, whatever was made after it,
+    and a '%' in a message survives the logger."""
+    a = FMUInstance(fmus["H20_44"], "a", {"body.mass": -1.0})
+    b = FMUInstance(fmus["HS20_44"], "b")
+    c = FMUInstance(fmus["RoadProfile"], "c", {"kind": "table", "file": "/no/such/100%.csv"})
+    try:
+        with pytest.raises(FMUError, match="body.mass"):
+            a.initialize()
+        b.initialize()
+        with pytest.raises(FMUError, match="100%.csv"):
+            c.initialize()
+        assert any("body.mass" in m for m in a.messages)
+        assert not any("body.mass" in m for m in b.messages + c.messages)
+    finally:
+        for inst in (a, b, c):
+            inst.terminate()
