@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import FMU_DIR, ROOT, TRUCKS
+from . import ROOT, TRUCKS
+from . import master
 from .cases import (FT, KIP, MPH, QUANTITIES, ROAD_CLASSES, SETTINGS, bump_case, make_case,
                     road_case, run_case, wheel_offsets)
 from .fmu import FMUError
@@ -30,12 +31,13 @@ class UserError(Exception):
 
 def ensure_fmus(names=("H20_44", "HS20_44", "RoadProfile")):
     """Build missing FMUs when the source tree is here (an editable install)."""
-    missing = [n for n in names if not (FMU_DIR / f"{n}.fmu").exists()]
+    fmu_dir = Path(master.FMU_DIR)
+    missing = [n for n in names if not (fmu_dir / f"{n}.fmu").exists()]
     if not missing:
         return
     builder = ROOT / "build_fmu.py"
-    if not builder.exists():
-        raise UserError(f"FMU not found: {FMU_DIR / (missing[0] + '.fmu')}; build it with "
+    if not builder.exists() or fmu_dir != (ROOT / "build" / "fmus").resolve():
+        raise UserError(f"FMU not found: {fmu_dir / (missing[0] + '.fmu')}; build it with "
                         "python build_fmu.py")
     sys.path.insert(0, str(ROOT))
     import build_fmu

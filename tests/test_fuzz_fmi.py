@@ -289,10 +289,7 @@ def test_refused_instantiation_says_why(described, model):
 
 
 # Messages that name something else than the FMU variable: known, reported, not ours to fix.
-KNOWN_MESSAGES = {
-    ("RoadProfile", "roadClass"): "RoadProfile/model.c passes roadClass to road_core as 'preset', "
-                                  "and the message names 'preset', not the FMU parameter",
-}
+KNOWN_MESSAGES: dict = {}  # (model, parameter) -> why its message cannot name it (none now)
 
 
 @pytest.mark.parametrize("model", MODELS)

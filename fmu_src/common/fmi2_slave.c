@@ -320,13 +320,25 @@ static const VarInfo *non_finite_input(const Slave *s) {
 }
 
 /* Outputs read during initialization mode must be valid: initialize on demand. */
+/* Does a get ask for something computed (an output, calculated parameter or local)? Reading
+ * parameters or inputs in initialization mode must not run the model's initialization. */
+static int reads_computed(const void *vrs, size_t nvr) {
+    const fmi2ValueReference *vr = vrs;
+    for (size_t k = 0; k < nvr; k++) {
+        if (vr[k] >= (fmi2ValueReference)N_VARS) return 1; /* the lookup reports it */
+        VarCausality c = MODEL_VARS[vr[k]].causality;
+        if (c == C_OUTPUT || c == C_CALCULATED || c == C_LOCAL) return 1;
+    }
+    return 0;
+}
+
 static fmi2Status before_get(Slave *s, size_t nvr, const void *vr, const void *value, const char *fn) {
     if (!allowed(s, MASK_GET, fn)) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) {
         LOG_ERROR(s, "%s: NULL array with nvr = %zu", fn, nvr);
         return fmi2Error;
     }
-    if (s->d.state == ST_INITIALIZATION && !s->d.initialized) {
+    if (s->d.state == ST_INITIALIZATION && !s->d.initialized && reads_computed(vr, nvr)) {
         fmi2Status st = initialize(s);
         if (st > fmi2Warning) return fail(s);
     }
