@@ -28,37 +28,18 @@ int truck_build(const Slave *s, Vehicle *v, char *err, int errlen) {
     v->kingpin_body = trailer;
     double x1 = s->d.r[R_axle_x(1)];
     for (int j = 1; j <= 3; j++) {
-        double k = s->d.r[R_axle_springStiffness(j)], m = s->d.r[R_axle_mass(j)];
         int on_trailer = j == 3;
-        double x = on_trailer ? -d4 : s->d.r[R_axle_x(j)];
+        double x = on_trailer ? -d4 : s->d.r[R_axle_x(j)];              /* on its body */
         double road_x = on_trailer ? x2 - P(trailerAxleDistance) : x; /* from the tractor CG */
-        AxleSpec a = {
-            .coord = 5 + 2 * (j - 1), .body = on_trailer ? trailer : 0, .x = x,
-            .mass = m, .roll_inertia = s->d.r[R_axle_rollInertia(j)],
-            .spring = k, .damper = truck_damper(P(dampingRatio), k, m),
-            .friction = s->d.r[R_axle_frictionForce(j)],
-            .friction_stiffness = s->d.r[R_axle_frictionStiffness(j)],
-            .tire = s->d.r[R_axle_tireStiffness(j)], .tire_damper = s->d.r[R_axle_tireDamping(j)],
-            .spring_track = s->d.r[R_axle_springTrack(j)], .tire_track = s->d.r[R_axle_tireTrack(j)],
-            .offset = road_x - x1,
-        };
+        AxleSpec a = truck_axle(s, j, 5 + 2 * (j - 1), on_trailer ? trailer : 0, x, road_x - x1);
         veh_add_axle(v, &a);
     }
     return 1;
 }
 
 void truck_body_outputs(Slave *s, const Vehicle *v, const double dq[], const double qd[]) {
-    double *r = s->d.r;
-    r[R_tractor_z] = dq[0];
-    r[R_tractor_pitch] = dq[1];
-    r[R_tractor_roll] = dq[2];
-    r[R_tractor_vz] = qd[0];
-    r[R_tractor_pitchRate] = qd[1];
-    r[R_tractor_rollRate] = qd[2];
-    r[R_trailer_z] = veh_row_dot(v->body_row[1][0], dq, v->n);
-    r[R_trailer_pitch] = dq[3];
-    r[R_trailer_roll] = dq[4];
-    r[R_trailer_vz] = veh_row_dot(v->body_row[1][0], qd, v->n);
-    r[R_trailer_pitchRate] = qd[3];
-    r[R_trailer_rollRate] = qd[4];
+    const double *z2 = v->body_row[1][0]; /* the trailer CG's vertical motion over q */
+    truck_write_body(s, R_tractor_z, dq[0], dq[1], dq[2], qd[0], qd[1], qd[2]);
+    truck_write_body(s, R_trailer_z, veh_row_dot(z2, dq, v->n), dq[3], dq[4],
+                     veh_row_dot(z2, qd, v->n), qd[3], qd[4]);
 }

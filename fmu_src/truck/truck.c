@@ -10,6 +10,26 @@ double truck_damper(double damping_ratio, double spring, double axle_mass) {
     return 2.0 * damping_ratio * sqrt(spring * 0.5 * axle_mass);
 }
 
+AxleSpec truck_axle(const Slave *s, int j, int coord, int body, double x, double offset) {
+    const double *r = s->d.r;
+    double k = r[R_axle_springStiffness(j)], m = r[R_axle_mass(j)];
+    AxleSpec a = {
+        .coord = coord, .body = body, .x = x, .offset = offset,
+        .mass = m, .roll_inertia = r[R_axle_rollInertia(j)],
+        .spring = k, .damper = truck_damper(r[R_dampingRatio], k, m),
+        .friction = r[R_axle_frictionForce(j)], .friction_stiffness = r[R_axle_frictionStiffness(j)],
+        .tire = r[R_axle_tireStiffness(j)], .tire_damper = r[R_axle_tireDamping(j)],
+        .spring_track = r[R_axle_springTrack(j)], .tire_track = r[R_axle_tireTrack(j)],
+    };
+    return a;
+}
+
+void truck_write_body(Slave *s, int first, double z, double pitch, double roll, double vz,
+                      double pitch_rate, double roll_rate) {
+    double *r = s->d.r + first;
+    r[0] = z, r[1] = pitch, r[2] = roll, r[3] = vz, r[4] = pitch_rate, r[5] = roll_rate;
+}
+
 static void read_road(const Slave *s, double z[], double dz[]) {
     for (int w = 0; w < N_WHEELS; w++) {
         z[w] = s->d.r[R_wheel_zRoad(w + 1)];

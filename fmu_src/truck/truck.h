@@ -15,4 +15,12 @@ void truck_body_outputs(Slave *s, const Vehicle *v, const double dq[], const dou
  * spring, 2 sqrt(k m/2) (docs/model.md). */
 double truck_damper(double damping_ratio, double spring, double axle_mass);
 
+/* Axle j (1-based) from its parameters axle[j].*: the model gives where it sits. */
+AxleSpec truck_axle(const Slave *s, int j, int coord, int body, double x, double offset);
+
+/* Write one body's six motion outputs, which the spec lists in a row from R index `first`
+ * (z, pitch, roll, vz, pitchRate, rollRate). */
+void truck_write_body(Slave *s, int first, double z, double pitch, double roll, double vz,
+                      double pitch_rate, double roll_rate);
+
 #endif

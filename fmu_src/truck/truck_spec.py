@@ -55,7 +55,8 @@ def truck_model(identifier: str, description: str, n_axles: int, bodies: list[st
     v += _family(n_axles, "axle[{i}].tireForce", unit="N", description="sum of the axle's two tire forces", **out)
     v += _family(n_axles, "axle[{i}].suspensionForce", unit="N",
                  description="sum of the axle's two suspension forces", **out)
-    # motions relative to the flat-road static position
+    # motions relative to the flat-road static position (six in a row per body: truck.c's
+    # truck_write_body relies on this order)
     for b in bodies:
         v += [Var(f"{b}.z", unit="m", description="vertical displacement of the CG", **out),
               Var(f"{b}.pitch", unit="rad", description="pitch, nose up positive", **out),
