@@ -30,7 +30,7 @@ _APPLIES = {
             "coherence"),
     "table": ("table",),
 }
-_PSD_DEFAULTS = {"waviness": 2.0, "method": "harmonic", "seed": 0, "length": 256.0,
+_PSD_DEFAULTS = {"waviness": 2.0, "method": "filter", "seed": 0, "length": 256.0,
                  "spacing": 0.125, "coherence": 0.0}
 
 
@@ -239,7 +239,7 @@ def make_profile(kind, *, preset=None, roughness=None, waviness=None, method=Non
     """Make a road profile of one kind; see docs/road-algorithm.md for the parameters.
 
     kind: 'flat', 'stepBump' (bump_height, bump_length, bump_position), 'psd' (preset or
-    roughness, waviness=2, method='harmonic'|'filter', seed=0, length=256, spacing=0.125,
+    roughness, waviness=2, method='filter'|'harmonic', seed=0, length=256, spacing=0.125,
     coherence=0) or 'table' (table = CSV path or (x, zLeft, zRight) arrays).
     """
     given = {k: v for k, v in dict(

@@ -206,7 +206,8 @@ def test_psd_variants_match(lib, method, kw):
 
 @pytest.mark.parametrize("w", [1.0, 1.5, 2.7])
 def test_psd_waviness_matches(lib, w):
-    assert_same(lib, dict(kind="psd", preset="average", waviness=w, seed=11, length=128.0))
+    assert_same(lib, dict(kind="psd", preset="average", waviness=w, method="harmonic", seed=11,
+                          length=128.0))
 
 
 def test_table_arrays_match(lib):

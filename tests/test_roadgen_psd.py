@@ -139,7 +139,7 @@ def test_iso_preset_profile_has_gd_at_n0():
 
 def test_other_waviness_harmonic():
     w, a = 2.5, 80e-6
-    z = np.array([roadgen.make_profile("psd", roughness=a, waviness=w, seed=s).z_left
+    z = np.array([roadgen.make_profile("psd", roughness=a, waviness=w, method="harmonic", seed=s).z_left
                   for s in range(10)])
     n, g = roadgen.estimate_psd(z, DX)
     a_fit, w_fit = roadgen.fit_roughness(n, g)
@@ -226,3 +226,9 @@ def test_bad_psd_parameters_raise(kwargs, words):
 def test_unknown_kind_raises():
     with pytest.raises(ValueError, match="kind"):
         roadgen.make_profile("bumpy")
+
+
+def test_default_method_is_the_papers_filter_and_says_so_for_other_waviness():
+    assert roadgen.make_profile("psd", preset="good").params["method"] == "filter"
+    with pytest.raises(ValueError, match="use method 'harmonic'"):
+        roadgen.make_profile("psd", preset="good", waviness=2.5)

@@ -36,6 +36,16 @@ def tables(fmus):
     return build_tables(list(range(1, 16)), "paper", seeds=5, workers=2, progress=False)
 
 
+def test_every_table_has_every_row_of_the_paper(tables):
+    from harness.paper import format_table, paper_rows
+    for n in range(1, 16):
+        rows = tables[n]
+        assert [tuple(str(v) for v in r.key.values()) for r in rows] == \
+            [tuple(str(float(p[k])) if k in ("speed_mph", "L2_ft") else p[k] for k in rows[0].key)
+             for p in paper_rows(n)], n
+        assert f"Table {n}:" in format_table(n, rows)
+
+
 def test_calibration_targets_on_the_bump_tables(tables):
     for n, bounds in BUMP_BOUNDS.items():
         for col, d in differences(n, tables[n]).items():

@@ -345,7 +345,7 @@ void road_params_init(RoadParams *p)
     memset(p, 0, sizeof *p);
     p->kind = NULL;
     p->preset = NULL;
-    p->method = "harmonic";
+    p->method = "filter";
     p->waviness = 2.0;
     p->length = 256.0;
     p->spacing = 0.125;

@@ -98,7 +98,7 @@ typedef struct RoadTable {
 } RoadTable;
 
 /* Fill p with the defaults: kind NULL (must be set), preset NULL, roughness 0,
- * waviness 2, method "harmonic", seed 0, length 256, spacing 0.125, coherence 0,
+ * waviness 2, method "filter", seed 0, length 256, spacing 0.125, coherence 0,
  * bump fields 0, no table. */
 void road_params_init(RoadParams *p);
 

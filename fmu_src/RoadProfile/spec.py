@@ -1,8 +1,7 @@
 """Road-profile FMU: elevation and slope of the left and right wheel tracks under up to
 10 wheels (odd wheels on the left track, even on the right), from the algorithm of
 docs/road-algorithm.md (the same numbers as the Python package roadgen). The psd defaults
-(method, seed, length, spacing, waviness, coherence) are roadgen's; the harness asks for the
-paper's method ("filter") explicitly."""
+(method "filter", the paper's; seed, length, spacing, waviness, coherence) are roadgen's."""
 from pathlib import Path
 
 from fmuspec import ModelSpec, Var
@@ -24,7 +23,7 @@ variables = [
         desc="roughness coefficient A (paper convention, S(phi0) = A, phi0 = 1/(2 pi) cycle/m); "
              "0 = take it from roadClass", check="nonnegative"),
     par("waviness", "Real", 2.0, "1", desc="PSD exponent w", check="positive"),
-    par("method", "String", "harmonic",
+    par("method", "String", "filter",
         desc="psd generation: filter (the paper's: white noise through a first-order recursive "
              "filter) or harmonic (random-phase harmonic superposition)"),
     par("seed", "Integer", 0, desc="random seed: the same seed gives the same road in every tool"),
