@@ -17,7 +17,6 @@ import math
 import os
 import sys
 from ctypes import c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
-from pathlib import Path
 
 import pytest
 
