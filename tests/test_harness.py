@@ -142,3 +142,26 @@ def test_command_line_run_writes_histories(fmus, tmp_path):
     assert "impact" in res.stdout
     data = np.genfromtxt(out, delimiter=",", names=True)
     assert len(data) > 100 and "wheel1tireForce" in data.dtype.names
+
+
+def test_paper_command_writes_the_report_with_tables_validation_and_figures(fmus, tmp_path):
+    """`truck-impact paper` end to end, on fewer seeds than the default to stay quick."""
+    out = tmp_path / "report"
+    res = cli("paper", "--out", str(out), "--seeds", "1", "--band-seeds", "2",
+              "--no-sensitivity", "--no-compare")
+    assert res.returncode == 0, res.stderr
+    text = (out / "report.md").read_text()
+    assert "## Validation: Tables 5-15" in text and "### The paper's conclusions" in text
+    for n in range(1, 16):
+        assert f"**Table {n}:" in text
+        assert (out / f"table{n:02d}.csv").exists()
+    figures = sorted(p.name for p in out.glob("fig*.png"))
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        assert "matplotlib is not installed" in text
+    else:
+        assert len(figures) == 24, figures  # Figs. 6-9, 14-33
+        for f in figures:
+            assert f"({f})" in text
+    assert not list(tmp_path.glob(".report.partial-*"))  # nothing half-written left behind
