@@ -394,73 +394,43 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     return fmi2OK;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    Slave *s = c;
-    if (before_get(s, nvr, vr, value, "fmi2GetInteger") != fmi2OK) return fmi2Error;
-    for (size_t k = 0; k < nvr; k++) {
-        const VarInfo *v = lookup(s, vr[k], T_INTEGER, "fmi2GetInteger");
-        if (!v) return fmi2Error;
-        value[k] = s->d.i[v->index];
+/* The typed getters and setters differ only in the value array and its conversion. */
+#define DEFINE_GET(Name, CType, TEnum, expr)                                                 \
+    fmi2Status fmi2Get##Name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,     \
+                             CType value[]) {                                                \
+        Slave *s = c;                                                                        \
+        if (before_get(s, nvr, vr, value, "fmi2Get" #Name) != fmi2OK) return fmi2Error;      \
+        for (size_t k = 0; k < nvr; k++) {                                                   \
+            const VarInfo *v = lookup(s, vr[k], TEnum, "fmi2Get" #Name);                     \
+            if (!v) return fmi2Error;                                                        \
+            value[k] = (expr);                                                               \
+        }                                                                                    \
+        return fmi2OK;                                                                       \
     }
-    return fmi2OK;
-}
 
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    Slave *s = c;
-    if (before_get(s, nvr, vr, value, "fmi2GetBoolean") != fmi2OK) return fmi2Error;
-    for (size_t k = 0; k < nvr; k++) {
-        const VarInfo *v = lookup(s, vr[k], T_BOOLEAN, "fmi2GetBoolean");
-        if (!v) return fmi2Error;
-        value[k] = s->d.b[v->index] ? fmi2True : fmi2False;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    Slave *s = c;
-    if (before_get(s, nvr, vr, value, "fmi2GetString") != fmi2OK) return fmi2Error;
-    for (size_t k = 0; k < nvr; k++) {
-        const VarInfo *v = lookup(s, vr[k], T_STRING, "fmi2GetString");
-        if (!v) return fmi2Error;
-        value[k] = s->s[v->index];
-    }
-    return fmi2OK;
-}
+DEFINE_GET(Integer, fmi2Integer, T_INTEGER, s->d.i[v->index])
+DEFINE_GET(Boolean, fmi2Boolean, T_BOOLEAN, s->d.b[v->index] ? fmi2True : fmi2False)
+DEFINE_GET(String, fmi2String, T_STRING, s->s[v->index])
 
 /* A set call either applies every value or, on the first bad one, stops with fmi2Error;
  * the values before it stay set (FMI 2.0 leaves this open; the error is logged by name). */
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    Slave *s = c;
-    if (before_set(s, nvr, vr, value, "fmi2SetReal") != fmi2OK) return fmi2Error;
-    for (size_t k = 0; k < nvr; k++) {
-        const VarInfo *v = lookup_for_set(s, vr[k], T_REAL, "fmi2SetReal");
-        if (!v) return fmi2Error;
-        s->d.r[v->index] = value[k];
+#define DEFINE_SET(Name, CType, TEnum, target, expr)                                         \
+    fmi2Status fmi2Set##Name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,     \
+                             const CType value[]) {                                          \
+        Slave *s = c;                                                                        \
+        if (before_set(s, nvr, vr, value, "fmi2Set" #Name) != fmi2OK) return fmi2Error;      \
+        for (size_t k = 0; k < nvr; k++) {                                                   \
+            const VarInfo *v = lookup_for_set(s, vr[k], TEnum, "fmi2Set" #Name);             \
+            if (!v) return fmi2Error;                                                        \
+            target = (expr);                                                                 \
+        }                                                                                    \
+        return fmi2OK;                                                                       \
     }
-    return fmi2OK;
-}
 
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    Slave *s = c;
-    if (before_set(s, nvr, vr, value, "fmi2SetInteger") != fmi2OK) return fmi2Error;
-    for (size_t k = 0; k < nvr; k++) {
-        const VarInfo *v = lookup_for_set(s, vr[k], T_INTEGER, "fmi2SetInteger");
-        if (!v) return fmi2Error;
-        s->d.i[v->index] = value[k];
-    }
-    return fmi2OK;
-}
+DEFINE_SET(Real, fmi2Real, T_REAL, s->d.r[v->index], value[k])
+DEFINE_SET(Integer, fmi2Integer, T_INTEGER, s->d.i[v->index], value[k])
+DEFINE_SET(Boolean, fmi2Boolean, T_BOOLEAN, s->d.b[v->index], value[k] ? 1 : 0)
 
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    Slave *s = c;
-    if (before_set(s, nvr, vr, value, "fmi2SetBoolean") != fmi2OK) return fmi2Error;
-    for (size_t k = 0; k < nvr; k++) {
-        const VarInfo *v = lookup_for_set(s, vr[k], T_BOOLEAN, "fmi2SetBoolean");
-        if (!v) return fmi2Error;
-        s->d.b[v->index] = value[k] ? 1 : 0;
-    }
-    return fmi2OK;
-}
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
     Slave *s = c;
