@@ -47,6 +47,19 @@ def _plt():
         return None
 
 
+def _save(fig, ax, out: Path, name: str, title: str, xlabel: str, ylabel: str,
+          title_size: int = 9, legend_size: int = 7, ncol: int = 1) -> tuple[str, str]:
+    """Label, title, legend and save one figure; returns (name, title) for the report."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=title_size)
+    ax.legend(fontsize=legend_size, ncol=ncol)
+    fig.tight_layout()
+    fig.savefig(out / f"{name}.png", dpi=110)
+    _plt().close(fig)
+    return name, title
+
+
 def history_figures(out: Path, setting: str, plt) -> list[tuple[str, str]]:
     from .cases import run_case
     made = []
@@ -59,14 +72,7 @@ def history_figures(out: Path, setting: str, plt) -> list[tuple[str, str]]:
         ax.plot(res.history.t, left / KIP, lw=0.9, label="left wheel line")
         ax.plot(res.history.t, right / KIP, lw=0.9, label="right wheel line")
         ax.axhline(res.axle_static[q][j - 1] / KIP, color="k", lw=0.6, ls=":", label="static")
-        ax.set_xlabel("simulation time (s)")
-        ax.set_ylabel(f"{q} force (kips)")
-        ax.set_title(title, fontsize=9)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / f"{name}.png", dpi=110)
-        plt.close(fig)
-        made.append((name, title))
+        made.append(_save(fig, ax, out, name, title, "simulation time (s)", f"{q} force (kips)"))
     return made
 
 
@@ -80,15 +86,8 @@ def profile_figures(out: Path, plt) -> list[tuple[str, str]]:
         for track in ("left", "right"):
             mean = np.mean([getattr(p, f"z_{track}") for p in profiles], axis=0)
             ax.plot(x, mean * 1000, lw=0.8, label=f"{track} line, mean of 5")
-        ax.set_xlabel("distance (m)")
-        ax.set_ylabel("elevation (mm)")
         title = f"Fig. {14 + k}: {cls.replace('_', ' ')} road, average of five simulations"
-        ax.set_title(title, fontsize=9)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / f"fig{14 + k}.png", dpi=110)
-        plt.close(fig)
-        made.append((f"fig{14 + k}", title))
+        made.append(_save(fig, ax, out, f"fig{14 + k}", title, "distance (m)", "elevation (mm)"))
     return made
 
 
@@ -107,15 +106,9 @@ def impact_figures(out: Path, tables: dict, plt) -> list[tuple[str, str]]:
             line, = ax.plot(v, ours, "-o", ms=3, label=f"{cls} (this model)")
             ax.fill_between(v, lo, hi, color=line.get_color(), alpha=0.15)
             ax.plot(v, paper, "--x", ms=4, color=line.get_color(), label=f"{cls} (paper)")
-        ax.set_xlabel("speed (mph)")
-        ax.set_ylabel("impact (%)")
         title = f"Fig. {fig_no}: impact vs speed, {TABLES[n].title} (band: 5-95 % of seeds)"
-        ax.set_title(title, fontsize=8)
-        ax.legend(fontsize=6, ncol=2)
-        fig.tight_layout()
-        fig.savefig(out / f"fig{fig_no}.png", dpi=110)
-        plt.close(fig)
-        made.append((f"fig{fig_no}", title))
+        made.append(_save(fig, ax, out, f"fig{fig_no}", title, "speed (mph)", "impact (%)",
+                          title_size=8, legend_size=6, ncol=2))
     rows = tables[15]
     for fig_no, col, label in ((32, "susp_impact_pct", "suspension"), (33, "tire_impact_pct", "tire")):
         fig, ax = plt.subplots(figsize=(6, 3.4))
@@ -125,15 +118,9 @@ def impact_figures(out: Path, tables: dict, plt) -> list[tuple[str, str]]:
             line, = ax.plot(L2, [r.ours[col] for r in sel], "-o", ms=3, label=f"{axle} (this model)")
             ax.plot(L2, [r.paper.get(col, np.nan) for r in sel], "--x", color=line.get_color(),
                     label=f"{axle} (paper)")
-        ax.set_xlabel("L2, drive to trailer axle (ft)")
-        ax.set_ylabel(f"{label} impact (%)")
         title = f"Fig. {fig_no}: {label} impact vs L2, 55 mph, good road"
-        ax.set_title(title, fontsize=9)
-        ax.legend(fontsize=6, ncol=2)
-        fig.tight_layout()
-        fig.savefig(out / f"fig{fig_no}.png", dpi=110)
-        plt.close(fig)
-        made.append((f"fig{fig_no}", title))
+        made.append(_save(fig, ax, out, f"fig{fig_no}", title, "L2, drive to trailer axle (ft)",
+                          f"{label} impact (%)", legend_size=6, ncol=2))
     return made
 
 
