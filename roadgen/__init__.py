@@ -9,6 +9,7 @@ fmu_src/RoadProfile/road_core.c follow it and give the same numbers.
 """
 from .io import read_table, write_csv
 from .iri import GOLDEN_CAR, IRI_SPEED, iri
+from .rng import realization_seed
 from .plot import plot_profile, plot_psd
 from .profile import (BUMP_H20, BUMP_HS20, FILTER_CORNER, KINDS, METHODS, RoadProfile,
                       make_profile, read_csv)
@@ -21,6 +22,6 @@ __all__ = [
     "ISO_N0", "KINDS", "METHODS", "PAPER_CLASSES", "PHI0", "PRESETS", "RoadProfile",
     "band_average", "estimate_psd", "fit_roughness", "iri", "iso_class",
     "iso_gd_from_roughness", "make_profile", "plot_profile", "plot_psd", "psd",
-    "psd_integral", "read_csv", "read_table", "roughness_from_iso_gd",
+    "psd_integral", "read_csv", "read_table", "realization_seed", "roughness_from_iso_gd",
     "roughness_from_preset", "write_csv",
 ]

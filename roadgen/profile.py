@@ -11,12 +11,14 @@ import numpy as np
 
 from . import io as _io
 from .psd import PHI0, PRESETS, cell_integral, roughness_from_preset
-from .rng import STREAM_COMMON, STREAM_LEFT, STREAM_RIGHT, TWO_PI, normals, uniforms
+from .rng import (STREAM_COMMON, STREAM_LEFT, STREAM_RIGHT, TWO_PI, normals,
+                  realization_seed, uniforms)
 
 KINDS = ("flat", "stepBump", "psd", "table")
 METHODS = ("harmonic", "filter")
 FILTER_CORNER = 0.01  # cycle/m, corner of the first-order filter (section 6)
 MAX_SAMPLES = 1 << 24
+MAX_REALIZATIONS = 1000  # and realizations x samples <= MAX_SAMPLES (section 8a)
 TRACKS = {"left": 0, "right": 1, 0: 0, 1: 1}
 
 #: The paper's step bumps (height, length) in m: 3/4 in x 18 in and 1/2 in x 18 in.
@@ -27,11 +29,11 @@ _APPLIES = {
     "flat": (),
     "stepBump": ("bump_height", "bump_length", "bump_position"),
     "psd": ("preset", "roughness", "waviness", "method", "seed", "length", "spacing",
-            "coherence"),
+            "coherence", "realizations"),
     "table": ("table",),
 }
 _PSD_DEFAULTS = {"waviness": 2.0, "method": "filter", "seed": 0, "length": 256.0,
-                 "spacing": 0.125, "coherence": 0.0}
+                 "spacing": 0.125, "coherence": 0.0, "realizations": 1}
 
 
 def _number(name, value, positive=False):
@@ -58,6 +60,19 @@ def _seed(value):
     if not -(1 << 63) <= s < (1 << 63):
         raise ValueError(f"seed must fit a signed 64-bit integer, got {s}")
     return s
+
+
+def _realizations(value, m):
+    """realizations: an integer 1..MAX_REALIZATIONS with realizations x samples bounded."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"realizations: expected an integer, got {value!r}")
+    n = int(value)
+    if not 1 <= n <= MAX_REALIZATIONS:
+        raise ValueError(f"realizations must be within 1 to {MAX_REALIZATIONS}, got {n}")
+    if n * m > MAX_SAMPLES:
+        raise ValueError(f"realizations x samples = {n} x {m} exceeds {MAX_SAMPLES} (lower"
+                         " realizations, or length/spacing)")
+    return n
 
 
 def sample_count(length, spacing):
@@ -234,17 +249,19 @@ def _track(track):
 
 
 def make_profile(kind, *, preset=None, roughness=None, waviness=None, method=None, seed=None,
-                 length=None, spacing=None, coherence=None, bump_height=None,
+                 length=None, spacing=None, coherence=None, realizations=None, bump_height=None,
                  bump_length=None, bump_position=None, table=None):
     """Make a road profile of one kind; see docs/road-algorithm.md for the parameters.
 
     kind: 'flat', 'stepBump' (bump_height, bump_length, bump_position), 'psd' (preset or
     roughness, waviness=2, method='filter'|'harmonic', seed=0, length=256, spacing=0.125,
-    coherence=0) or 'table' (table = CSV path or (x, zLeft, zRight) arrays).
+    coherence=0, realizations=1: the mean of that many seeded realizations, whose PSD is the
+    class's divided by realizations) or 'table' (table = CSV path or (x, zLeft, zRight) arrays).
     """
     given = {k: v for k, v in dict(
         preset=preset, roughness=roughness, waviness=waviness, method=method, seed=seed,
-        length=length, spacing=spacing, coherence=coherence, bump_height=bump_height,
+        length=length, spacing=spacing, coherence=coherence, realizations=realizations,
+        bump_height=bump_height,
         bump_length=bump_length, bump_position=bump_position, table=table).items()
         if v is not None}
     if kind not in KINDS:
@@ -306,11 +323,20 @@ def _make_psd(given):
     if not 0.0 <= coh <= 1.0:
         raise ValueError(f"coherence must be within [0, 1], got {coh!r}")
     m = sample_count(length, spacing)
+    nr = _realizations(p["realizations"], m)
     zl, zr = psd_tracks(a, w, method, seed, m, spacing, coh)
+    for r in range(1, nr):   # section 8a: the mean of realizations 0 .. nr - 1
+        left, right = psd_tracks(a, w, method, realization_seed(seed, r), m, spacing, coh)
+        zl += left
+        zr += right
+    if nr > 1:
+        zl /= nr
+        zr /= nr
     x = np.arange(m) * spacing
     params = {k: p[k] for k in ("preset", "roughness") if k in p}
     params.update(roughness_used=a, waviness=w, method=method, seed=seed, length=length,
-                  spacing=spacing, coherence=coh, samples=m)
+                  spacing=spacing, coherence=coh, realizations=nr, roughness_of_mean=a / nr,
+                  samples=m)
     return RoadProfile("psd", params, x, zl, zr)
 
 

@@ -14,6 +14,7 @@ TWO_PI = 6.283185307179586
 STREAM_LEFT = 1
 STREAM_RIGHT = 2
 STREAM_COMMON = 3
+STREAM_REALIZATION = 4
 
 
 def mix64(z):
@@ -55,3 +56,13 @@ def normals(seed, stream, count):
     u1 = uniforms(seed, stream, 2 * i)
     u2 = uniforms(seed, stream, 2 * i + np.uint64(1))
     return np.sqrt(-2.0 * np.log(u1)) * np.cos(TWO_PI * u2)
+
+
+def realization_seed(seed, r):
+    """Seed of realization ``r`` (0-based) of an averaged psd road (section 8a): ``seed``
+    itself for r = 0, else the top 32 bits of ``u64(seed, stream 4, r - 1)`` as a signed
+    32-bit integer (so an FMU's Integer ``seed`` can name every realization)."""
+    if r <= 0:
+        return seed
+    top = int(random_u64(seed & MASK64, STREAM_REALIZATION, [r - 1])[0]) >> 32
+    return top - (1 << 32) if top >= (1 << 31) else top

@@ -30,7 +30,7 @@ class Params(C.Structure):
                 ("length", C.c_double), ("spacing", C.c_double), ("coherence", C.c_double),
                 ("bump_height", C.c_double), ("bump_length", C.c_double),
                 ("bump_position", C.c_double), ("table_x", DP), ("table_z_left", DP),
-                ("table_z_right", DP), ("table_n", C.c_size_t)]
+                ("table_z_right", DP), ("table_n", C.c_size_t), ("realizations", C.c_int)]
 
 
 class Profile(C.Structure):
@@ -70,6 +70,8 @@ def lib(tmp_path_factory):
         f = getattr(lib, f"road_rng_{name}")
         f.argtypes = [C.c_uint64] * 3
         f.restype = res
+    lib.road_realization_seed.argtypes = [C.c_int64, C.c_int]
+    lib.road_realization_seed.restype = C.c_int64
     return lib
 
 
@@ -204,6 +206,24 @@ def test_psd_variants_match(lib, method, kw):
     assert_same(lib, dict(kind="psd", method=method, **kw))
 
 
+def test_realization_seeds_match(lib):
+    for seed in (0, 1, -1, 7, 2**62 + 12345, -(2**63)):
+        assert lib.road_realization_seed(seed, 0) == seed
+        seeds = [roadgen.realization_seed(seed, r) for r in range(1, 30)]
+        assert [lib.road_realization_seed(seed, r) for r in range(1, 30)] == seeds
+        assert all(-(2**31) <= s < 2**31 for s in seeds)
+        assert len(set(seeds)) == len(seeds)
+
+
+@pytest.mark.parametrize("kw", [
+    dict(preset="average", realizations=5, seed=3),
+    dict(preset="good", realizations=2, coherence=0.5, seed=-4),
+    dict(preset="poor", realizations=7, method="harmonic", length=64.0, seed=9),
+])
+def test_averaged_psd_matches(lib, kw):
+    assert_same(lib, dict(kind="psd", **kw))
+
+
 @pytest.mark.parametrize("w", [1.0, 1.5, 2.7])
 def test_psd_waviness_matches(lib, w):
     assert_same(lib, dict(kind="psd", preset="average", waviness=w, method="harmonic", seed=11,
@@ -272,6 +292,9 @@ def test_csv_variants_parse_alike(lib, tmp_path):
     (dict(kind="psd", preset="good", coherence=float("nan")), "coherence"),
     (dict(kind="psd", preset="good", length=0.3), "samples"),
     (dict(kind="psd", preset="good", length=1e12), "samples"),
+    (dict(kind="psd", preset="good", realizations=0), "realizations"),
+    (dict(kind="psd", preset="good", realizations=1001), "realizations"),
+    (dict(kind="psd", preset="good", realizations=1000, length=1e5), "realizations x samples"),
     (dict(kind="stepBump", bump_height=0.01, bump_length=0.0), "bump_length"),
     (dict(kind="stepBump", bump_height=float("inf"), bump_length=1.0), "bump_height"),
     (dict(kind="stepBump", bump_height=0.01, bump_length=1.0, bump_position=float("nan")),

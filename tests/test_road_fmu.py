@@ -71,6 +71,22 @@ def test_psd_output_equals_roadgen(fmus, method, seed):
         np.testing.assert_allclose(slope[:, i], sr, rtol=0, atol=1e-12)
 
 
+def test_averaged_road_equals_roadgen(fmus):
+    """realizations = 5: the mean of five roads, in the FMU as in roadgen (section 7a)."""
+    params = {"kind": "psd", "roadClass": "average", "seed": 3, "realizations": 5}
+    x = np.column_stack([np.linspace(-2, 258, 50) + 0.37 * i for i in range(N)])
+    z, slope = sample(fmus, params, x)
+    prof = roadgen.make_profile("psd", preset="average", seed=3, realizations=5)
+    for i in range(N):
+        zr, sr = prof.evaluate(x[:, i], "left" if i % 2 == 0 else "right")
+        np.testing.assert_allclose(z[:, i], zr, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(slope[:, i], sr, rtol=0, atol=1e-12)
+    with FMUInstance(fmus["RoadProfile"], "road", params) as road:
+        road.initialize()
+        assert road.get("roughnessOfMean") == pytest.approx(80e-6 / 5)
+        assert road.get("roughnessUsed") == pytest.approx(80e-6)
+
+
 def test_same_seed_same_road_other_seed_other_road(fmus):
     x = np.tile(np.linspace(0, 250, 30)[:, None], (1, N))
     a, _ = sample(fmus, {"seed": 5}, x)
@@ -109,6 +125,8 @@ def test_table_plays_back_a_roadgen_csv(fmus, tmp_path):
     ({"kind": "table", "file": "/nonexistent/profile.csv"}, "/nonexistent/profile.csv"),
     ({"kind": "table"}, "file"),
     ({"roadClass": "", "roughness": 0.0}, "roughness"),
+    ({"realizations": 0}, "realizations"),
+    ({"realizations": 5000}, "realizations"),
 ])
 def test_bad_parameters_fail_initialization_with_a_reason(fmus, params, needle):
     with FMUInstance(fmus["RoadProfile"], params=params) as road:

@@ -232,3 +232,36 @@ def test_default_method_is_the_papers_filter_and_says_so_for_other_waviness():
     assert roadgen.make_profile("psd", preset="good").params["method"] == "filter"
     with pytest.raises(ValueError, match="use method 'harmonic'"):
         roadgen.make_profile("psd", preset="good", waviness=2.5)
+
+
+def test_averaged_profile_has_the_psd_divided_by_realizations(method="filter"):
+    """The mean of N independent realizations (section 7a) has the PSD A / N: 20 averaged
+    'average' roads of 5 realizations each lie within 1.5 dB of A = 80e-6 / 5, and the
+    fitted A within 10 % (the same bounds as one road against its own class)."""
+    a_mean = roadgen.PAPER_CLASSES["average"] / 5
+    profiles = [roadgen.make_profile("psd", preset="average", method=method, seed=s,
+                                     realizations=5) for s in SEEDS]
+    for p in profiles:
+        assert p.params["roughness_of_mean"] == pytest.approx(a_mean)
+        for z in (p.z_left, p.z_right):
+            db = band_deviation_db(z[None, :], a_mean)
+            assert np.all(np.abs(db) <= 4.0), db  # one road: the 20-road bound is 1.5 dB
+    z = np.array([p.z_left for p in profiles])
+    assert np.all(np.abs(band_deviation_db(z, a_mean)) <= 1.5)
+    n, g = roadgen.estimate_psd(z, DX)
+    a_fit, _ = roadgen.fit_roughness(n, g, band=BAND, waviness=2.0)
+    assert abs(a_fit / a_mean - 1.0) < 0.10, a_fit
+
+
+def test_realization_zero_is_the_plain_road_and_the_mean_is_of_the_named_seeds():
+    plain = roadgen.make_profile("psd", preset="good", seed=4)
+    parts = [roadgen.make_profile("psd", preset="good", seed=roadgen.realization_seed(4, r))
+             for r in range(3)]
+    mean = roadgen.make_profile("psd", preset="good", seed=4, realizations=3)
+    assert np.array_equal(parts[0].z_left, plain.z_left)
+    np.testing.assert_allclose(mean.z_left, sum(p.z_left for p in parts) / 3, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(mean.z_right, sum(p.z_right for p in parts) / 3, rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="realizations"):
+        roadgen.make_profile("psd", preset="good", realizations=0)
+    with pytest.raises(ValueError, match="realizations: expected an integer"):
+        roadgen.make_profile("psd", preset="good", realizations=2.5)

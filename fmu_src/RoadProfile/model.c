@@ -53,6 +53,7 @@ fmi2Status model_initialize(Slave *s) {
     p.length = s->d.r[R_length];
     p.spacing = s->d.r[R_spacing];
     p.coherence = s->d.r[R_coherence];
+    p.realizations = s->d.i[I_realizations];
     p.bump_height = s->d.r[R_bumpHeight];
     p.bump_length = s->d.r[R_bumpLength];
     p.bump_position = s->d.r[R_bumpPosition];
@@ -82,6 +83,7 @@ fmi2Status model_initialize(Slave *s) {
     }
     s->res.built = 1;
     s->d.r[R_roughnessUsed] = s->res.profile.roughness;
+    s->d.r[R_roughnessOfMean] = s->res.profile.roughness / (double)p.realizations;
     for (int i = 1; i <= N_WHEELS; i++) {
         if (!isfinite(s->d.r[R_wheel_x(i)])) {
             LOG_ERROR(s, "input wheel[%d].x = %g is not a finite number", i, s->d.r[R_wheel_x(i)]);

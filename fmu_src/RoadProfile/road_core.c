@@ -22,6 +22,7 @@
 #define STREAM_LEFT 1u
 #define STREAM_RIGHT 2u
 #define STREAM_COMMON 3u
+#define STREAM_REALIZATION 4u
 #define LINE_MAX_CHARS 4096
 
 /* ---- errors and memory ------------------------------------------------------------ */
@@ -85,6 +86,14 @@ static double key_normal(uint64_t key, uint64_t index)
 uint64_t road_rng_u64(uint64_t seed, uint64_t stream, uint64_t index)
 {
     return mix64(stream_key(seed, stream) + (index + 1u) * GOLDEN);
+}
+
+int64_t road_realization_seed(int64_t seed, int r)
+{
+    if (r <= 0) return seed;
+    /* the top 32 bits as a signed 32-bit integer, so an FMU's Integer seed can name it */
+    return (int64_t)(int32_t)(uint32_t)(road_rng_u64((uint64_t)seed, STREAM_REALIZATION,
+                                                     (uint64_t)(r - 1)) >> 32);
 }
 
 double road_rng_uniform(uint64_t seed, uint64_t stream, uint64_t index)
@@ -283,11 +292,40 @@ static int build_table(const RoadParams *p, RoadProfile *out, Mem mem, char *err
     return ROAD_OK;
 }
 
+/* Section 8a: the mean of realizations 0 .. N-1 (realization 0 is already in out->z). */
+static int average_realizations(int harmonic, double a_coef, double w, const RoadParams *p,
+                                size_t m, RoadProfile *out, Mem mem)
+{
+    double *left = alloc_doubles(mem, 2 * m), *right;
+    int r, nr = p->realizations;
+    size_t i;
+    if (left == NULL) return ROAD_ENOMEM;
+    right = left + m;
+    for (r = 1; r < nr; ++r) {
+        int rc = psd_tracks(harmonic, a_coef, w, (uint64_t)road_realization_seed(p->seed, r),
+                            p->coherence, m, p->spacing, left, right, mem);
+        if (rc != ROAD_OK) {
+            mem.release(left);
+            return rc;
+        }
+        for (i = 0; i < m; ++i) {
+            out->z[0][i] += left[i];
+            out->z[1][i] += right[i];
+        }
+    }
+    for (i = 0; i < m; ++i) {
+        out->z[0][i] /= (double)nr;
+        out->z[1][i] /= (double)nr;
+    }
+    mem.release(left);
+    return ROAD_OK;
+}
+
 static int build_psd(const RoadParams *p, RoadProfile *out, Mem mem, char *err,
                      size_t errlen)
 {
     double a_coef, w = p->waviness, m_real;
-    int harmonic, rc;
+    int harmonic, rc, nr;
     size_t m, i;
     if ((rc = check_real("waviness", w, 1, err, errlen)) != ROAD_OK) return rc;
     if (is_given(p->preset) == (p->roughness != 0.0))
@@ -327,11 +365,20 @@ static int build_psd(const RoadParams *p, RoadProfile *out, Mem mem, char *err,
                     "spacing=%g)", m_real, (unsigned long)ROAD_MAX_SAMPLES, p->length,
                     p->spacing);
     m = (size_t)m_real;
+    nr = p->realizations;
+    if (!(nr >= 1 && nr <= ROAD_MAX_REALIZATIONS))
+        return fail(err, errlen, ROAD_EPARAM, "realizations must be within 1 to %d, got %d",
+                    ROAD_MAX_REALIZATIONS, nr);
+    if ((double)nr * m_real > (double)ROAD_MAX_SAMPLES)
+        return fail(err, errlen, ROAD_EPARAM,
+                    "realizations x samples = %d x %lu exceeds %lu (lower realizations, or "
+                    "length/spacing)", nr, (unsigned long)m, (unsigned long)ROAD_MAX_SAMPLES);
     rc = alloc_samples(out, m, mem, err, errlen);
     if (rc != ROAD_OK) return rc;
     for (i = 0; i < m; ++i) out->x[i] = (double)i * p->spacing;
     rc = psd_tracks(harmonic, a_coef, w, (uint64_t)p->seed, p->coherence, m, p->spacing,
                     out->z[0], out->z[1], mem);
+    if (rc == ROAD_OK && nr > 1) rc = average_realizations(harmonic, a_coef, w, p, m, out, mem);
     if (rc != ROAD_OK)
         return fail(err, errlen, rc, "out of memory for %lu samples", (unsigned long)m);
     out->kind = ROAD_PSD;
@@ -349,6 +396,7 @@ void road_params_init(RoadParams *p)
     p->waviness = 2.0;
     p->length = 256.0;
     p->spacing = 0.125;
+    p->realizations = 1;
     p->table_x = p->table_z_left = p->table_z_right = NULL;
 }
 

@@ -27,6 +27,9 @@ extern "C" {
 
 #define ROAD_ERRLEN 256            /* a sufficient size for error buffers */
 #define ROAD_MAX_SAMPLES 16777216  /* 2^24 */
+/* realizations of an averaged psd road; realizations x samples is bounded by
+ * ROAD_MAX_SAMPLES too, so the work of one build stays bounded */
+#define ROAD_MAX_REALIZATIONS 1000
 #define ROAD_FILTER_CORNER 0.01    /* cycle/m, corner of the first-order filter */
 
 /* Return codes. */
@@ -77,6 +80,8 @@ typedef struct RoadParams {
     const double *table_z_left;   /* m */
     const double *table_z_right;  /* m */
     size_t table_n;               /* rows, >= 2 */
+    /* psd: the profile is the mean of this many realizations (section 8a); 1 = one road */
+    int realizations;             /* 1 .. ROAD_MAX_REALIZATIONS */
 } RoadParams;
 
 /* A built profile. Read-only for the caller; release with road_free. */
@@ -99,7 +104,7 @@ typedef struct RoadTable {
 
 /* Fill p with the defaults: kind NULL (must be set), preset NULL, roughness 0,
  * waviness 2, method "filter", seed 0, length 256, spacing 0.125, coherence 0,
- * bump fields 0, no table. */
+ * realizations 1, bump fields 0, no table. */
 void road_params_init(RoadParams *p);
 
 /* Build a profile. Returns ROAD_OK, or an error code with a message naming the bad
@@ -130,6 +135,9 @@ int road_preset_roughness(const char *preset, double waviness, double *roughness
 
 /* The random numbers of docs/road-algorithm.md, section 3 (for tests and tools). */
 uint64_t road_rng_u64(uint64_t seed, uint64_t stream, uint64_t index);
+/* Seed of realization r (0-based) of an averaged psd road of seed `seed`: r = 0 gives seed
+ * itself, r > 0 a signed 32-bit seed drawn from stream 4 (section 8a). */
+int64_t road_realization_seed(int64_t seed, int r);
 double road_rng_uniform(uint64_t seed, uint64_t stream, uint64_t index);
 double road_rng_normal(uint64_t seed, uint64_t stream, uint64_t index);
 

@@ -29,6 +29,10 @@ variables = [
     par("seed", "Integer", 0, desc="random seed: the same seed gives the same road in every tool"),
     par("length", "Real", 256.0, "m", "generated length (paper: 256 m)", "positive"),
     par("spacing", "Real", 0.125, "m", "sample spacing (paper: 256 m / 2048)", "positive"),
+    par("realizations", "Integer", 1,
+        desc="psd: the profile is the mean of this many seeded realizations (1 = one road; the "
+             "paper's Figs. 14-17 show means of 5); its PSD is the class's divided by realizations",
+        check="positive"),
     par("coherence", "Real", 0.0, "1", "coherence between the left and right tracks (0 = independent)",
         "nonnegative"),
     par("bumpHeight", "Real", 0.01905, "m", "stepBump height (paper: 3/4 in, H20-44; 1/2 in, HS20-44)",
@@ -46,7 +50,9 @@ variables += [Var(f"wheel[{i}].dzdx", "Real", "output", "continuous", None, "1",
                   "slope of the track at wheel[i].x (times speed: the rate of wheel[i].z)")
               for i in range(1, N_WHEELS + 1)]
 variables += [Var("roughnessUsed", "Real", "calculatedParameter", "fixed", None, "m3",
-                  "roughness coefficient A of the generated profile (psd)")]
+                  "roughness coefficient A of each realization of the profile (psd)"),
+              Var("roughnessOfMean", "Real", "calculatedParameter", "fixed", None, "m3",
+                  "roughness coefficient of the profile driven: roughnessUsed / realizations (psd)")]
 
 MODEL = ModelSpec(
     identifier="RoadProfile",
