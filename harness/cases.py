@@ -89,8 +89,8 @@ def make_case(truck: str, speed: float, road: dict, params: dict | None = None,
 
 def wheel_offsets(truck: str, params: dict | None = None) -> np.ndarray:
     with FMUInstance(fmu_path(truck), "offsets", params) as inst:
-        inst._call("setup", inst._fmu.setupExperiment, None, 0.0)
-        inst._call("enter initialization", inst._fmu.enterInitializationMode)
+        inst.setup_experiment()
+        inst.enter_initialization()
         n = wheel_count(inst)
         return np.array([inst.get(f"wheel[{i}].offset") for i in range(1, n + 1)])
 

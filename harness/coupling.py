@@ -129,7 +129,7 @@ class DeckRoad:
         for _ in range(INIT_ITERATIONS):      # truck forces -> deck -> truck, in init mode
             self.truck_z.write(z + zd)
             zd = self.deck(x)
-        self.bridge._call("exit initialization", self.bridge._fmu.exitInitializationMode)
+        self.bridge.exit_initialization()
         self.records[0] = self.bridge_rec.read()
         return z + zd, slope
 
@@ -185,8 +185,8 @@ def coupled_run(case: Case, bridge: dict | None = None, outputs: list[str] | Non
     try:
         road.initialize()
         if br is not None:
-            br._call("setup", br._fmu.setupExperiment, None, 0.0)
-            br._call("enter initialization", br._fmu.enterInitializationMode)
+            br.setup_experiment()
+            br.enter_initialization()
         deck = DeckRoad(truck, road, br, speed, case.dt, case.road_rate, order, interpolate,
                         bridge_outputs, n_steps)
         res = run(case.truck, deck, speed, case.t_end, case.dt, outputs=outputs,

@@ -73,7 +73,7 @@ class FMUInstance:
         # messages of every instance would reach the last one made. Our FMUs pass the whole
         # message (with '%' doubled, as the logger's format string); undo that here.
         self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
-        self._do_step = self._fmu._functions["fmi2DoStep"]
+        self._do_step = self.function("fmi2DoStep")
         self.time = 0.0
         self._alive = True
         if params:
@@ -126,11 +126,30 @@ class FMUInstance:
         return value.decode() if isinstance(value, bytes) else value
 
     # ---- life cycle ------------------------------------------------------------------
-    def initialize(self, start_time: float = 0.0):
-        self.time = start_time
+    def setup_experiment(self, start_time: float = 0.0):
+        """``fmi2SetupExperiment`` (no tolerance, no stop time); the instance's time starts here."""
         self._call("setup", self._fmu.setupExperiment, None, start_time)
+        self.time = start_time
+
+    def enter_initialization(self):
+        """``fmi2EnterInitializationMode``: inputs and parameters may be set, outputs read."""
         self._call("enter initialization", self._fmu.enterInitializationMode)
+
+    def exit_initialization(self):
+        """``fmi2ExitInitializationMode``: the FMU checks its parameters and is ready to step."""
         self._call("exit initialization", self._fmu.exitInitializationMode)
+
+    def initialize(self, start_time: float = 0.0):
+        """Setup, enter and exit initialization in one go (nothing to set in between)."""
+        self.setup_experiment(start_time)
+        self.enter_initialization()
+        self.exit_initialization()
+
+    def reset(self):
+        """``fmi2Reset``: back to the state after instantiation (start values); set the
+        parameters and initialize again before stepping."""
+        self._call("reset", self._fmu.reset)
+        self.time = 0.0
 
     def do_step(self, h: float):
         n = len(self.messages)
@@ -148,6 +167,36 @@ class FMUInstance:
 
     def free_state(self, state):
         self._call("free state", self._fmu.freeFMUstate, state)
+
+    def serialize_state(self, state) -> bytes:
+        return self._call("serialize state", self._fmu.serializeFMUstate, state)
+
+    def deserialize_state(self, data: bytes):
+        return self._call("deserialize state", self._fmu.deSerializeFMUstate, data)
+
+    # ---- the raw FMI interface (compiled masters, batched ports) ---------------------
+    @property
+    def component(self):
+        """The ``fmi2Component`` fmpy instantiated (a ctypes void pointer)."""
+        return self._fmu.component
+
+    @property
+    def fmu(self) -> FMU2Slave:
+        """The fmpy ``FMU2Slave`` itself, for FMI calls this class does not wrap."""
+        return self._fmu
+
+    def function(self, name: str):
+        """The FMU's own C function ``name`` (e.g. ``"fmi2DoStep"``) as fmpy loaded it: a
+        ctypes function of the FMU's shared library, called with :attr:`component`."""
+        try:     # fmpy's table of the loaded functions, with their C signatures
+            return self._fmu._functions[name]
+        except KeyError:
+            raise KeyError(f"{self.path.name}: no FMI function {name}") from None
+
+    def raise_error(self, what: str, since: int = 0):
+        """Raise :class:`FMUError` for ``what`` with the messages the FMU logged from
+        ``messages[since]`` on (a caller that made raw calls records ``len(messages)`` first)."""
+        self._raise(what, since)
 
     def terminate(self):
         if self._alive:
@@ -186,10 +235,9 @@ class RealPort:
         self._dbuf = (fmi2Real * self.n)()
         self.values = np.ctypeslib.as_array(self._buf) if self.n else np.zeros(0)
         self.derivatives = np.ctypeslib.as_array(self._dbuf) if self.n else np.zeros(0)
-        f = inst._fmu._functions
-        self._get, self._set, self._setd = (f["fmi2GetReal"], f["fmi2SetReal"],
-                                            f["fmi2SetRealInputDerivatives"])
-        self._c = inst._fmu.component
+        self._get, self._set, self._setd = (inst.function("fmi2GetReal"), inst.function("fmi2SetReal"),
+                                            inst.function("fmi2SetRealInputDerivatives"))
+        self._c = inst.component
 
     def read(self) -> np.ndarray:
         if self.n and self._get(self._c, self._vr, self.n, self._buf) > 1:
@@ -215,7 +263,7 @@ class BoolPort:
         self._vr = (fmi2ValueReference * self.n)(*[inst.variable(n).valueReference for n in names])
         self._buf = (fmi2Boolean * self.n)()
         self.values = np.ctypeslib.as_array(self._buf) if self.n else np.zeros(0, dtype=np.int32)
-        self._get, self._c = inst._fmu._functions["fmi2GetBoolean"], inst._fmu.component
+        self._get, self._c = inst.function("fmi2GetBoolean"), inst.component
 
     def read(self) -> np.ndarray:
         if self.n and self._get(self._c, self._vr, self.n, self._buf) > 1:

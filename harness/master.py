@@ -138,14 +138,13 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
         rates = np.empty(nw + 1)
 
         # initialization: equilibrium on the road under the wheels
-        inst._call("setup", inst._fmu.setupExperiment, None, 0.0)
-        inst._call("enter initialization", inst._fmu.enterInitializationMode)
+        inst.setup_experiment(0.0)
+        inst.enter_initialization()
         vals = out_port.read()
         inputs[:nw], _ = road_at(vals[nr:].copy())
         inputs[nw] = speed(0.0)
         in_port.write(inputs)
-        inst._call("exit initialization", inst._fmu.exitInitializationMode)
-        inst.time = 0.0
+        inst.exit_initialization()
         static = {}
         for n in names:
             if n + "Static" in inst.vars:

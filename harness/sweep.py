@@ -425,7 +425,7 @@ class Runner:
             inst = self.instances[model] = FMUInstance(self.fmu_dir / f"{model}.fmu", model)
             inst.messages = self.messages
         else:
-            inst._call("reset", inst._fmu.reset)
+            inst.reset()
         inst.set(params)
         return inst
 

@@ -298,7 +298,7 @@ def test_state_restore_is_bit_identical(fmus):
             step()
         state, t0 = br.get_state(), br.time
         first = [step() for _ in range(50)]
-        data = br._fmu.serializeFMUstate(state)
+        data = br.serialize_state(state)
         br.free_state(state)
     # a fresh instance, never initialized: the restore rebuilds its derived data; step()
     # now uses the names rebound here
@@ -306,7 +306,7 @@ def test_state_restore_is_bit_identical(fmus):
         xs = br.real_port([f"wheel[{i}].x" for i in range(1, N_WHEELS + 1)])
         fs = br.real_port([f"wheel[{i}].force" for i in range(1, N_WHEELS + 1)])
         out = br.real_port(["midspan.deflection", "midspan.moment", "wheel[1].zDeck"])
-        restored = br._fmu.deSerializeFMUstate(data)
+        restored = br.deserialize_state(data)
         br.set_state(restored, t0)
         again = [step() for _ in range(50)]
         br.free_state(restored)
@@ -342,14 +342,14 @@ def couple(truck_fmu, bridge_fmu, speed, start, t_end, h, bridge_params):
         bz = bridge.real_port([f"wheel[{i}].zDeck" for i in range(1, nw + 1)])
         mid = bridge.real_port(["midspan.deflection"])
         for inst in (truck, bridge):
-            inst._call("setup", inst._fmu.setupExperiment, None, 0.0)
-            inst._call("enter", inst._fmu.enterInitializationMode)
+            inst.setup_experiment()
+            inst.enter_initialization()
         for _ in range(5):                        # the static start: a fixed point in init mode
             bx.write(tx.read())
             bf.write(tf.read())
             tz.write(bz.read())
         for inst in (truck, bridge):
-            inst._call("exit", inst._fmu.exitInitializationMode)
+            inst.exit_initialization()
         n = int(round(t_end / h))
         rec = np.empty((n + 1, 1 + nw))
         rec[0] = [mid.read()[0], *tf.read()]
