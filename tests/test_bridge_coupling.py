@@ -106,3 +106,45 @@ def test_bridge_command(fmus, capsys):
         assert 1.0 < float(amp) < 1.5
     assert main(["bridge", "--mph", "55", "--bridge-set", "modes=0"]) == 2
     assert "modes" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("truck", ["H20_44", "HS20_44"])
+def test_deck_input_adds_to_the_road(fmus, truck):
+    """wheel[i].zDeck is added to wheel[i].zRoad inside the truck, values and derivatives:
+    road a + deck b gives the bit-identical run of road a + b, deck 0; the deck alone moves it."""
+    from harness.fmu import FMUInstance
+    from harness.master import wheel_count
+
+    def history(split):
+        with FMUInstance(fmus[truck], "t", {"speed": 15.0, **PAPER}) as inst:
+            nw = wheel_count(inst)
+            road = inst.real_port([f"wheel[{i}].zRoad" for i in range(1, nw + 1)])
+            deck = inst.real_port([f"wheel[{i}].zDeck" for i in range(1, nw + 1)])
+            out = inst.real_port([f"wheel[{i}].tireForce" for i in range(1, nw + 1)])
+            rows = []
+            r = np.random.default_rng(5)
+            inst.setup_experiment()
+            inst.enter_initialization()
+            a, b = 0.01 * r.standard_normal(nw), 0.002 * r.standard_normal(nw)
+            road.write(split * a + (1 - split) * (a + b))
+            deck.write(split * b)
+            inst.exit_initialization()
+            for _ in range(60):
+                a, b = 0.01 * r.standard_normal(nw), 0.002 * r.standard_normal(nw)
+                da, db = r.standard_normal(nw), 0.3 * r.standard_normal(nw)
+                if split:
+                    road.write(a), deck.write(b), road.write_derivatives(da), deck.write_derivatives(db)
+                else:
+                    road.write(a + b), road.write_derivatives(da + db)
+                inst.do_step(0.005)
+                rows.append(out.read().copy())
+            return np.array(rows)
+    together, apart = history(0), history(1)
+    assert np.array_equal(together, apart)
+    with FMUInstance(fmus[truck], "t", PAPER) as inst:
+        inst.setup_experiment()
+        inst.enter_initialization()
+        inst.set({"wheel[1].zDeck": -0.01})
+        f_deck = inst.get("wheel[1].tireForce")
+        inst.set({"wheel[1].zDeck": 0.0, "wheel[1].zRoad": -0.01})
+        assert inst.get("wheel[1].tireForce") == f_deck != inst.get("wheel[1].tireForceStatic")

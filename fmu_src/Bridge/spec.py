@@ -57,7 +57,7 @@ out = dict(type="Real", causality="output", variability="continuous")
 OUTPUTS = (
     _family(N_WHEELS, "wheel[{i}].zDeck", unit="m",
             description="deck vertical displacement under the wheel, upward positive, 0 off the "
-                        "span (add it to the truck's wheel[i].zRoad)", **out)
+                        "span (connect it to the truck's wheel[i].zDeck)", **out)
     + [Var("midspan.deflection", unit="m", description="deflection at mid-span, downward positive", **out),
        Var("midspan.moment", unit="N.m", description="bending moment at mid-span, sagging positive", **out)]
     + _family(MAX_MODES, "mode[{i}].q", unit="m",

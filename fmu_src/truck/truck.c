@@ -1,5 +1,6 @@
 /* The FMU side of every truck: initialization, doStep and outputs (slave.h API). */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "truck.h"
@@ -30,10 +31,12 @@ void truck_write_body(Slave *s, int first, double z, double pitch, double roll, 
     r[0] = z, r[1] = pitch, r[2] = roll, r[3] = vz, r[4] = pitch_rate, r[5] = roll_rate;
 }
 
+/* the surface under each wheel: road elevation + deck deflection (two inputs, so a road and a
+   bridge are separate connections), with their input derivatives */
 static void read_road(const Slave *s, double z[], double dz[]) {
     for (int w = 0; w < N_WHEELS; w++) {
-        z[w] = s->d.r[R_wheel_zRoad(w + 1)];
-        dz[w] = s->d.dr[R_wheel_zRoad(w + 1)];
+        z[w] = s->d.r[R_wheel_zRoad(w + 1)] + s->d.r[R_wheel_zDeck(w + 1)];
+        dz[w] = s->d.dr[R_wheel_zRoad(w + 1)] + s->d.dr[R_wheel_zDeck(w + 1)];
     }
 }
 
@@ -77,6 +80,12 @@ fmi2Status model_initialize(Slave *s) {
         LOG_ERROR(s, "initialization: %s", err);
         return fmi2Error;
     }
+    /* every substep is at most solverStep: refuse one that RK4 cannot integrate stably */
+    if (!veh_rk4_stable(&m->v, s->d.r[R_solverStep], err, sizeof err)) {
+        LOG_ERROR(s, "initialization: solverStep = %g s: %s; reduce solverStep",
+                  s->d.r[R_solverStep], err);
+        return fmi2Error;
+    }
     double z[VEH_MAX_WHEELS], dz[VEH_MAX_WHEELS];
     read_road(s, z, dz);
     if (!veh_equilibrium(&m->v, z, m->y, err, sizeof err)) {
@@ -115,15 +124,19 @@ fmi2Status model_do_step(Slave *s, double t, double h) {
     int n_sub = substeps < 1 ? 1 : (int)substeps;
     double z[VEH_MAX_WHEELS], dz[VEH_MAX_WHEELS];
     read_road(s, z, dz);
-    veh_integrate(&m->v, m->y, z, dz, h, n_sub);
+    char err[400];
+    int bad = veh_integrate(&m->v, m->y, z, dz, h, n_sub, err, sizeof err);
+    if (bad) {
+        LOG_ERROR(s, "fmi2DoStep: the solution diverged at t = %.9g (substep %d of %d from t = %g): "
+                  "%s; reduce solverStep (now %g s) or check the road input", t + h * bad / n_sub,
+                  bad, n_sub, t, err, s->d.r[R_solverStep]);
+        return fmi2Error;
+    }
     double v0 = s->d.r[R_speed], a = s->d.dr[R_speed];
     m->travel += v0 * h + 0.5 * a * h * h;
-    for (int k = 0; k < veh_state_size(&m->v); k++) {
-        if (!isfinite(m->y[k])) {
-            LOG_ERROR(s, "fmi2DoStep: the solution diverged between t = %g and %g; reduce "
-                      "solverStep (now %g s)", t, t + h, s->d.r[R_solverStep]);
-            return fmi2Error;
-        }
+    if (!isfinite(m->travel)) {
+        LOG_ERROR(s, "fmi2DoStep: the distance travelled overflows at t = %g (speed %g m/s)", t + h, v0);
+        return fmi2Error;
     }
     for (int w = 0; w < N_WHEELS; w++) z[w] += dz[w] * h;
     write_outputs(s, z, dz);
@@ -138,3 +151,27 @@ fmi2Status model_update_outputs(Slave *s) {
 }
 
 void model_free_resources(Slave *s) { (void)s; }
+
+int model_check_state(const SlaveData *d, char *why, size_t whylen) {
+    /* the vehicle it holds must be the one its parameters build */
+    Slave tmp;
+    Vehicle ref;
+    char err[400] = "";
+    memset(&tmp, 0, sizeof tmp);
+    tmp.d = *d;
+    if (!truck_build(&tmp, &ref, err, sizeof err) || !veh_finalize(&ref, err, sizeof err)) {
+        snprintf(why, whylen, "its parameters build no vehicle: %s", err);
+        return 0;
+    }
+    if (!veh_same(&d->m.v, &ref, err, sizeof err)) {
+        snprintf(why, whylen, "vehicle: %s", err);
+        return 0;
+    }
+    double z[VEH_MAX_WHEELS], dz[VEH_MAX_WHEELS];
+    read_road(&tmp, z, dz);
+    if (!veh_check_range(&ref, d->m.y, z, err, sizeof err) || !isfinite(d->m.travel)) {
+        snprintf(why, whylen, "vehicle state: %s", isfinite(d->m.travel) ? err : "travel is not finite");
+        return 0;
+    }
+    return 1;
+}

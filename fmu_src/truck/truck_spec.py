@@ -40,7 +40,11 @@ def truck_model(identifier: str, description: str, n_axles: int, bodies: list[st
                  "forward speed (may vary in time)"))
     v += _family(nw, "wheel[{i}].zRoad", type="Real", causality="input", variability="continuous",
                  start=0.0, unit="m",
-                 description="road elevation under the wheel, upward positive (add deck deflection here)")
+                 description="road elevation under the wheel, upward positive")
+    v += _family(nw, "wheel[{i}].zDeck", type="Real", causality="input", variability="continuous",
+                 start=0.0, unit="m",
+                 description="deck deflection under the wheel, upward positive as zRoad; the tire "
+                             "meets zRoad + zDeck")
     # wheel outputs
     v += _family(nw, "wheel[{i}].x", unit="m", description="longitudinal road position of the contact point", **out)
     v += _family(nw, "wheel[{i}].tireForce", unit="N", description="tire force, compression positive", **out)
