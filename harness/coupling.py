@@ -1,20 +1,20 @@
-"""Truck + road + bridge: the harness's master with the bridge FMU in the loop.
+"""Truck + road + bridge: the harness's master with the bridge FMU in its loop.
 
-The bridge enters :func:`harness.master.run` through its road function (step 3 of the
-master's order, "extra FMUs add their contributions to the elevations"), so the step loop,
-the initialization and the recording are the master's own. Within one communication step
-``[t, t + h]``, Gauss-Seidel (``order="gauss-seidel"``, the default):
+The bridge is an :class:`harness.master.Extra` of :func:`harness.master.run`, so the step
+loop, the time, the initialization and the recording are the master's own. The connections
+(docs/bridge.md): the truck's ``wheel[i].x`` -> the bridge's ``wheel[i].x`` (its derivative is
+the speed), the truck's ``wheel[i].tireForce`` -> the bridge's ``wheel[i].force``, the bridge's
+``wheel[i].zDeck`` -> the truck's ``wheel[i].zDeck``; the road FMU's ``wheel[i].z`` goes to the
+truck's ``wheel[i].zRoad`` on its own connection (the truck adds the two). Within one
+communication step ``[t, t + h]``, Gauss-Seidel (``order="gauss-seidel"``, the default):
 
 1. the master reads the truck's ``wheel[i].x`` at ``t``;
-2. the road FMU gives ``z`` under the wheels (and, for a road with a rate, the secant
-   ``z(x + v h)`` for the input derivative, as the master does);
-3. the bridge, already advanced to ``t``, gets ``wheel[i].x`` and ``wheel[i].force`` (the
-   truck's ``tireForce`` at ``t``; the position derivative is the speed, the force is held)
-   and gives ``wheel[i].zDeck`` for those positions;
-4. the truck gets ``zRoad = z + zDeck``; the deck part is held over the step (no derivative);
-5. the truck steps; the bridge steps to ``t + h`` with the inputs of 3 (it is stepped at the
-   start of the next road call, which is the same thing: no value passes between the two
-   FMUs in between), and its outputs are recorded at ``t + h``.
+2. the road FMU gives ``z`` under the wheels (and the secant ``z(x + v h)`` for the input
+   derivative, or for a step bump the held edge, as in :func:`harness.cases.run_case`);
+3. the bridge, at ``t``, gets ``wheel[i].x`` and ``wheel[i].force`` (the truck's ``tireForce``
+   at ``t``; the position derivative is the speed, the force is held) and gives
+   ``wheel[i].zDeck`` for those positions, held over the step (no derivative);
+4. the truck steps, then the bridge steps to ``t + h``; its outputs are recorded at ``t + h``.
 
 ``order="jacobi"`` is libcosim's fixed-step order instead (every FMU steps with the values the
 others had at the end of the previous step, no input derivatives): the truck sees the road
@@ -40,103 +40,24 @@ import numpy as np
 
 from .cases import BUMP_LENGTH, Case
 from .fmu import FMUInstance
-from .master import Result, Speed, fmu_path, run, wheel_count
+from .master import ORDERS, Extra, Result, Speed, fmu_path, run, wheel_count
 
 BRIDGE_OUTPUTS = ("midspan.deflection", "midspan.moment")
 # the command's default: exact static beam + dynamic part of the modes (docs/bridge.md), so
 # the moment's static part does not carry the 10-mode truncation (0.6 % low under a truck)
 BRIDGE_DEFAULTS = {"staticCorrection": True}
 INIT_ITERATIONS = 6
-ORDERS = ("gauss-seidel", "jacobi")
 
 
-class DeckRoad:
-    """The road function handed to master.run: road FMU elevation + bridge deck displacement.
-
-    Called once in initialization mode, then once at the start of every step (the master is
-    run with ``rate="slope"``; a road with a rate returns the secant as its slope, so the
-    master's ``slope * v`` is the secant rate)."""
-
-    def __init__(self, truck: FMUInstance, road: FMUInstance, bridge: FMUInstance | None,
-                 speed: Speed, dt: float, road_rate: str, order: str, interpolate: bool,
-                 bridge_outputs=BRIDGE_OUTPUTS, n_steps: int = 0):
-        nw = wheel_count(truck)
-        wheels = range(1, nw + 1)
-        self.truck_force = truck.real_port([f"wheel[{i}].tireForce" for i in wheels])
-        self.truck_z = truck.real_port([f"wheel[{i}].zRoad" for i in wheels])
-        self.road_x = road.real_port([f"wheel[{i}].x" for i in wheels])
-        self.road_z = road.real_port([f"wheel[{i}].z" for i in wheels] + [f"wheel[{i}].dzdx" for i in wheels])
-        self.nw, self.bridge, self.speed, self.dt = nw, bridge, speed, dt
-        self.secant = road_rate == "secant"
-        self.jacobi = order == "jacobi"
-        self.interpolate = interpolate and not self.jacobi
-        self.calls = 0
-        self.previous_x = None
-        if bridge is not None:
-            self.bridge_x = bridge.real_port([f"wheel[{i}].x" for i in wheels])
-            self.bridge_f = bridge.real_port([f"wheel[{i}].force" for i in wheels])
-            self.bridge_z = bridge.real_port([f"wheel[{i}].zDeck" for i in wheels])
-            self.bridge_rec = bridge.real_port(list(bridge_outputs))
-            self.records = np.empty((n_steps + 1, len(bridge_outputs)))
-
-    def road(self, x):
-        self.road_x.write(x)
-        zs = self.road_z.read()
-        return zs[:self.nw].copy(), zs[self.nw:].copy()
-
-    def deck(self, x):
-        """Give the bridge the wheel positions ``x`` and the truck's tire forces now; returns
-        zDeck under the wheels for those loads."""
-        self.bridge_x.write(x)
-        self.bridge_f.write(self.truck_force.read())
-        if self.interpolate:
-            self.bridge_x.write_derivatives(np.full(self.nw, self.speed(self.t)))
-        return self.bridge_z.read().copy()
-
-    @property
-    def t(self) -> float:
-        return max(self.calls - 1, 0) * self.dt
-
-    def __call__(self, x):
-        x = np.array(x, float)
-        if self.calls == 0:
-            out = self._initial(x)
-        else:
-            if self.calls > 1:
-                self.step_bridge()
-            seen = self.previous_x if self.jacobi else x
-            z, slope = self.road(seen)
-            if self.secant and self.interpolate:
-                v = self.speed(self.t)
-                if v > 0:
-                    v_mean = 0.5 * (v + self.speed(self.t + self.dt))
-                    slope = (self.road(seen + v_mean * self.dt)[0] - z) / (self.dt * v)
-            if self.bridge is not None:
-                # Jacobi: the deck as it was before the new loads (at the previous positions)
-                before = self.bridge_z.read().copy() if self.jacobi else None
-                zd = self.deck(x)
-                z = z + (before if self.jacobi else zd)
-            out = z, slope
-        self.previous_x = x
-        self.calls += 1
-        return out
-
-    def _initial(self, x):
-        z, slope = self.road(x)
-        if self.bridge is None:
-            return z, slope
-        zd = np.zeros(self.nw)
-        for _ in range(INIT_ITERATIONS):      # truck forces -> deck -> truck, in init mode
-            self.truck_z.write(z + zd)
-            zd = self.deck(x)
-        self.bridge.exit_initialization()
-        self.records[0] = self.bridge_rec.read()
-        return z + zd, slope
-
-    def step_bridge(self):
-        if self.bridge is not None:
-            self.bridge.do_step(self.dt)
-            self.records[self.calls - 1] = self.bridge_rec.read()
+def bridge_extra(bridge: FMUInstance, n_wheels: int, record=BRIDGE_OUTPUTS) -> Extra:
+    """The bridge FMU's connections to a truck of ``n_wheels`` wheels (docs/bridge.md)."""
+    wheels = range(1, n_wheels + 1)
+    return Extra(bridge,
+                 inputs=[(f"wheel[{i}].x", f"wheel[{i}].x") for i in wheels]
+                 + [(f"wheel[{i}].force", f"wheel[{i}].tireForce") for i in wheels],
+                 outputs=[(f"wheel[{i}].zDeck", f"wheel[{i}].zDeck") for i in wheels],
+                 moving=tuple(f"wheel[{i}].x" for i in wheels), record=tuple(record),
+                 init_iterations=INIT_ITERATIONS)
 
 
 @dataclass
@@ -172,10 +93,7 @@ def coupled_run(case: Case, bridge: dict | None = None, outputs: list[str] | Non
 
     ``interpolate=False`` holds every input over each step (no derivatives to the truck or the
     bridge); ``order="jacobi"`` is libcosim's order (see the module's docstring)."""
-    if order not in ORDERS:
-        raise ValueError(f"order must be one of {', '.join(ORDERS)}, got {order!r}")
     speed = Speed(tuple(zip(*case.speed_table))) if getattr(case, "speed_table", ()) else Speed(case.speed)
-    n_steps = int(round(case.t_end / case.dt))
     if bridge is not None:   # the FMU checks its parameters when initialization ends: say why now
         with FMUInstance(fmu_path("Bridge"), "bridge", bridge) as probe:
             probe.initialize()
@@ -184,26 +102,20 @@ def coupled_run(case: Case, bridge: dict | None = None, outputs: list[str] | Non
     truck = FMUInstance(fmu_path(case.truck), "truck", {**case.truck_params, "startPosition": case.start_position})
     try:
         road.initialize()
-        if br is not None:
-            br.setup_experiment()
-            br.enter_initialization()
-        deck = DeckRoad(truck, road, br, speed, case.dt, case.road_rate, order, interpolate,
-                        bridge_outputs, n_steps)
-        res = run(case.truck, deck, speed, case.t_end, case.dt, outputs=outputs,
-                  interpolate=interpolate and order == "gauss-seidel", truck_instance=truck, rate="slope")
-        nw = deck.nw
+        nw = wheel_count(truck)
+        extras = [bridge_extra(br, nw, bridge_outputs)] if br is not None else []
+        res = run(case.truck, road, speed, case.t_end, case.dt, outputs=outputs, interpolate=interpolate,
+                  truck_instance=truck, rate=case.road_rate, order=order, extras=extras)
         offsets = np.array([truck.get(f"wheel[{i}].offset") for i in range(1, nw + 1)])
         loads = np.array([truck.get(f"wheel[{i}].tireForceStatic") for i in range(1, nw + 1)])
         if br is None:
             return CoupledResult(case, res, offsets=offsets, static_loads=loads)
-        deck.step_bridge()                     # the last step (the master stepped the truck)
         params = {**(bridge or {})}
         for name in ("span", "flexuralRigidity", "massPerLength", "dampingRatio", "startPosition",
                      "modes", "staticCorrection"):
             params[name] = br.get(name)
         params["f1"] = br.get("mode[1].omega") / (2 * math.pi)
-        bres = Result(res.t, list(bridge_outputs), deck.records)
-        return CoupledResult(case, res, params, bres, offsets, loads)
+        return CoupledResult(case, res, params, res.extras[0], offsets, loads)
     finally:
         truck.terminate()
         if br is not None:
@@ -249,5 +161,5 @@ def crossing(case: Case, offsets, approach: float, span: float, settle: float = 
     return new, start
 
 
-__all__ = ["coupled_run", "CoupledResult", "DeckRoad", "static_midspan", "crossing",
+__all__ = ["coupled_run", "CoupledResult", "bridge_extra", "static_midspan", "crossing",
            "BRIDGE_DEFAULTS", "BRIDGE_OUTPUTS", "ORDERS"]

@@ -1,21 +1,32 @@
-"""The fixed-step master: a truck FMU on a road (road FMU or Python function), Gauss-Seidel.
+"""The fixed-step master: a truck FMU on a road (road FMU or Python function), with extra
+FMUs (a bridge) in the loop; Gauss-Seidel or Jacobi.
 
-Order within one communication step ``[t, t + h]`` (the same at every step):
+The master keeps the time: ``t_k = k dt``, and at every communication step ``[t_k, t_k + dt]``
+(Gauss-Seidel, ``order="gauss-seidel"``, the default):
 
-1. read the truck's wheel positions ``wheel[i].x`` (outputs at ``t``);
+1. read the truck's outputs at ``t_k``: the recorded ones and the wheel positions ``wheel[i].x``;
 2. the road gives the elevation ``z`` and slope ``dz/dx`` under every wheel at those
    positions (the road FMU's outputs after setting its inputs ``wheel[i].x``);
-3. extra FMUs (e.g. a bridge) add their contributions to the elevations (connections);
-4. set the truck's inputs ``wheel[i].zRoad = z``, ``speed = v(t)`` and, if the truck can
+3. every extra FMU (:class:`Extra`) gets its inputs from the truck's outputs at ``t_k``
+   (e.g. the bridge: ``wheel[i].x`` and ``tireForce``; a position's derivative is the speed
+   ``v(t_k)``) and its outputs go to the truck's inputs (``zDeck``), held over the step;
+4. set the truck's inputs ``wheel[i].zRoad = z``, ``speed = v(t_k)`` and, if the truck can
    interpolate inputs, their first derivatives ``dv/dt`` and ``dz/dt``: by default the secant
    ``(z(x + v h) - z(x)) / h`` from a second road evaluation at the positions the wheels reach
    at the end of the step (exact at both ends of the step; ``rate="slope"`` uses the road's
-   slope times the speed instead, which is off inside a step that crosses a kink of a sampled
-   profile);
-5. ``fmi2DoStep`` on every FMU; record the outputs at ``t + h``.
+   slope times the speed instead, which holds a step bump's edge over the step);
+5. ``fmi2DoStep`` on the road FMU, the truck, then every extra; record the outputs at
+   ``t_k + dt``.
 
-At ``t = 0`` the truck is initialized on the road heights under its wheels, so it starts in
-static equilibrium.
+``order="jacobi"`` is libcosim's fixed-step order instead: every FMU steps on the values the
+others had at the end of the previous step and no derivatives are passed. The road is read at
+the previous step's positions and an extra's outputs are read before its new inputs are set.
+
+At ``t = 0`` the truck (and every extra, which the master sets up and puts in initialization
+mode) is in initialization mode: the road heights under the wheels go to the truck, then each
+extra's exchange of step 3 is made ``Extra.init_iterations`` times (a fixed point, so a truck
+parked on a deck starts in static equilibrium on it), the extras and then the truck leave
+initialization mode.
 """
 from __future__ import annotations
 
@@ -76,6 +87,7 @@ class Result:
     names: list[str]
     data: np.ndarray                                     # (n_steps + 1, n_names)
     static: dict[str, float] = field(default_factory=dict)
+    extras: list["Result"] = field(default_factory=list)  # one per Extra: its recorded outputs
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
@@ -92,18 +104,86 @@ def default_outputs(n_wheels: int) -> list[str]:
     return out
 
 
+ORDERS = ("gauss-seidel", "jacobi")
+RATES = ("secant", "slope")
+
+
+@dataclass
+class Extra:
+    """An FMU stepped in the master's loop with the truck (the bridge: harness/coupling.py).
+
+    ``fmu`` is instantiated with its parameters; the master sets it up, enters and leaves its
+    initialization mode, steps it and records it. The connections, by variable name:
+
+    * ``inputs``: ``(extra input, truck output)`` pairs, set at the start of every step from
+      the truck's outputs at ``t_k``;
+    * ``moving``: extra inputs whose time derivative is the truck's speed ``v(t_k)`` (positions
+      that travel with the truck), sent when the master interpolates;
+    * ``outputs``: ``(extra output, truck input)`` pairs, read after the inputs are set
+      (Gauss-Seidel; before, in Jacobi order) and written to the truck, held over the step;
+    * ``record``: extra outputs recorded at every communication point (``Result.extras``);
+    * ``init_iterations``: how many times the exchange is made in initialization mode.
+    """
+    fmu: FMUInstance
+    inputs: list[tuple[str, str]]
+    outputs: list[tuple[str, str]]
+    moving: tuple[str, ...] = ()
+    record: tuple[str, ...] = ()
+    init_iterations: int = 1
+
+
+class _Link:
+    """The ports of one Extra's connections."""
+
+    def __init__(self, extra: Extra, truck: FMUInstance):
+        self.extra, self.fmu = extra, extra.fmu
+        self.truck_out = truck.real_port([b for _, b in extra.inputs])
+        self.ex_in = self.fmu.real_port([a for a, _ in extra.inputs])
+        self.ex_moving = self.fmu.real_port(list(extra.moving))
+        self.ex_out = self.fmu.real_port([a for a, _ in extra.outputs])
+        self.truck_in = truck.real_port([b for _, b in extra.outputs])
+        self.rec = self.fmu.real_port(list(extra.record))
+
+    def exchange(self, v: float | None, jacobi: bool = False):
+        """Truck outputs -> extra inputs (and the speed as the moving inputs' derivative when
+        ``v`` is given); extra outputs -> truck inputs."""
+        held = self.ex_out.read().copy() if jacobi else None
+        self.ex_in.write(self.truck_out.read())
+        if v is not None:
+            self.ex_moving.write_derivatives(np.full(self.ex_moving.n, v))
+        self.truck_in.write(held if jacobi else self.ex_out.read())
+
+
+def road_function(road: RoadFunction | FMUInstance, n_wheels: int) -> RoadFunction:
+    """``road`` as a function of the wheel positions returning ``(z, dz/dx)``."""
+    if not isinstance(road, FMUInstance):
+        return road
+    rx = road.real_port([f"wheel[{i}].x" for i in range(1, n_wheels + 1)])
+    rz = road.real_port([f"wheel[{i}].z" for i in range(1, n_wheels + 1)] +
+                        [f"wheel[{i}].dzdx" for i in range(1, n_wheels + 1)])
+
+    def road_at(x):
+        rx.write(x)
+        zs = rz.read()
+        return zs[:n_wheels].copy(), zs[n_wheels:].copy()
+    return road_at
+
+
 def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float,
         dt: float = 0.005, params: dict | None = None, outputs: list[str] | None = None,
         interpolate: bool = True, truck_instance: FMUInstance | None = None,
-        rate: str = "secant") -> Result:
+        rate: str = "secant", order: str = "gauss-seidel", extras: list[Extra] = ()) -> Result:
     """Run one truck on one road at a fixed communication step ``dt`` up to ``t_end``.
 
     ``road`` is a road FMU instance (initialized by the caller) or a function of the wheel
     positions returning ``(z, dz/dx)`` arrays. ``interpolate``: pass input derivatives to the
     truck (when it can interpolate inputs), so the road is linear in time inside a step.
+    ``extras``: further FMUs in the loop (:class:`Extra`); ``order``: see the module's docstring.
     """
-    if rate not in ("secant", "slope"):
+    if rate not in RATES:
         raise ValueError(f"rate must be 'secant' or 'slope', got {rate!r}")
+    if order not in ORDERS:
+        raise ValueError(f"order must be one of {', '.join(ORDERS)}, got {order!r}")
     if not (dt > 0) or not np.isfinite(dt):
         raise ValueError(f"communication step must be > 0, got {dt}")
     if not (t_end > 0) or not np.isfinite(t_end):
@@ -118,32 +198,33 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
         # one call per direction per step: outputs recorded + wheel positions; road + speed
         out_port = inst.real_port(names + [f"wheel[{i}].x" for i in range(1, nw + 1)])
         in_port = inst.real_port([f"wheel[{i}].zRoad" for i in range(1, nw + 1)] + ["speed"])
-        interpolate = interpolate and inst.md.coSimulation.canInterpolateInputs
-        if isinstance(road, FMUInstance):
-            rx = road.real_port([f"wheel[{i}].x" for i in range(1, nw + 1)])
-            rz = road.real_port([f"wheel[{i}].z" for i in range(1, nw + 1)] +
-                                [f"wheel[{i}].dzdx" for i in range(1, nw + 1)])
-
-            def road_at(x):
-                rx.write(x)
-                zs = rz.read()
-                return zs[:nw].copy(), zs[nw:].copy()
-        else:
-            road_at = road
+        jacobi = order == "jacobi"
+        interpolate = interpolate and not jacobi and inst.md.coSimulation.canInterpolateInputs
+        road_at = road_function(road, nw)
+        road_fmu = road if isinstance(road, FMUInstance) else None
+        links = [_Link(e, inst) for e in extras]
 
         n_steps = int(round(t_end / dt))
         t = np.arange(n_steps + 1) * dt
         data = np.empty((n_steps + 1, nr))
+        records = [np.empty((n_steps + 1, link.rec.n)) for link in links]
         inputs = np.empty(nw + 1)
         rates = np.empty(nw + 1)
 
-        # initialization: equilibrium on the road under the wheels
-        inst.setup_experiment(0.0)
-        inst.enter_initialization()
+        # initialization: equilibrium on the road (and the extras' connections) under the wheels
+        for fmu in [inst] + [link.fmu for link in links]:
+            fmu.setup_experiment(0.0)
+            fmu.enter_initialization()
         vals = out_port.read()
-        inputs[:nw], _ = road_at(vals[nr:].copy())
+        x = vals[nr:].copy()
+        inputs[:nw], _ = road_at(x)
         inputs[nw] = speed(0.0)
         in_port.write(inputs)
+        for link, rec in zip(links, records):
+            for _ in range(link.extra.init_iterations):
+                link.exchange(speed(0.0) if interpolate else None)
+            link.fmu.exit_initialization()
+            rec[0] = link.rec.read()
         inst.exit_initialization()
         static = {}
         for n in names:
@@ -154,9 +235,11 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
 
         for k in range(n_steps):
             tk = t[k]
-            x = vals[nr:].copy()
-            z, slope = road_at(x)
+            x_before, x = x, vals[nr:].copy()
+            z, slope = road_at(x_before if jacobi else x)
             v = speed(tk)
+            for link in links:
+                link.exchange(v if interpolate else None, jacobi)
             inputs[:nw], inputs[nw] = z, v
             in_port.write(inputs)
             if interpolate:
@@ -168,15 +251,20 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
                     rates[:nw] = slope * v
                 rates[nw] = (v_end - v) / dt
                 in_port.write_derivatives(rates)
-            if isinstance(road, FMUInstance):
-                road.do_step(dt)
+            if road_fmu is not None:
+                road_fmu.do_step(dt)
             inst.do_step(dt)
+            for link, rec in zip(links, records):
+                link.fmu.do_step(dt)
+                rec[k + 1] = link.rec.read()
             vals = out_port.read()
             data[k + 1] = vals[:nr]
-        return Result(t, names, data, static)
+        extra_results = [Result(t, list(link.extra.record), rec) for link, rec in zip(links, records)]
+        return Result(t, names, data, static, extra_results)
     finally:
         if own:
             inst.terminate()
 
 
-__all__ = ["run", "Result", "Speed", "fmu_path", "wheel_count", "FMUError"]
+__all__ = ["run", "Result", "Extra", "Speed", "fmu_path", "wheel_count", "road_function",
+           "FMUError", "ORDERS"]

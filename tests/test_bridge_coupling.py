@@ -31,13 +31,13 @@ def midspan_formula(positions, forces, span=L, ei=EI):
 
 
 def test_without_bridge_it_is_the_master(fmus):
-    """The coupling's road function reproduces harness.master.run's own road coupling."""
+    """Without the bridge the coupled run is run_case's, to the bit."""
     for case in (dataclasses.replace(road_case("HS20_44", 55 * MPH, "good", 1), t_end=2.0),
                  bump_case("H20_44", 20 * MPH, 0.1)):
         ref = run_case(case, keep_history=True).history
         got = coupled_run(case).truck
         assert got.names == ref.names
-        assert np.max(np.abs(got.data - ref.data)) < 1e-12 * np.max(np.abs(ref.data))
+        assert np.array_equal(got.data, ref.data)
 
 
 def test_static_midspan_closed_forms():

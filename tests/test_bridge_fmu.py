@@ -329,14 +329,14 @@ def test_zdeck_follows_wheel_position_set_after_a_step(fmus):
 def couple(truck_fmu, bridge_fmu, speed, start, t_end, h, bridge_params):
     """The connections of docs/bridge.md, Jacobi at a fixed step, flat road:
     truck.wheel[i].x -> bridge.wheel[i].x, truck.wheel[i].tireForce -> bridge.wheel[i].force,
-    bridge.wheel[i].zDeck -> truck.wheel[i].zRoad (read after the positions are set)."""
+    bridge.wheel[i].zDeck -> truck.wheel[i].zDeck (read after the positions are set)."""
     truck = FMUInstance(truck_fmu, "truck", {"startPosition": start, "speed": speed})
     bridge = FMUInstance(bridge_fmu, "bridge", bridge_params)
     try:
         nw = wheel_count(truck)
         tx = truck.real_port([f"wheel[{i}].x" for i in range(1, nw + 1)])
         tf = truck.real_port([f"wheel[{i}].tireForce" for i in range(1, nw + 1)])
-        tz = truck.real_port([f"wheel[{i}].zRoad" for i in range(1, nw + 1)])
+        tz = truck.real_port([f"wheel[{i}].zDeck" for i in range(1, nw + 1)])
         bx = bridge.real_port([f"wheel[{i}].x" for i in range(1, nw + 1)])
         bf = bridge.real_port([f"wheel[{i}].force" for i in range(1, nw + 1)])
         bz = bridge.real_port([f"wheel[{i}].zDeck" for i in range(1, nw + 1)])
