@@ -1,7 +1,7 @@
 """Drop-in files for other tools: SSP packages, fmpy input CSVs, and runs of an ``.ssp``.
 
 * :func:`write_ssp` writes a System Structure and Parameterization package (SSP 1.0): a zip
-  with ``SystemStructure.ssd`` (the truck and road components, or truck and bridge, their
+  with ``SystemStructure.ssd`` (the truck and road components, and the bridge, their
   connectors and connections, the case's parameter values inline as an ``ssv:ParameterSet``
   per component, the ``DefaultExperiment`` with the communication step for libcosim) and the
   FMUs under ``resources/``. The SSD is validated against the SSP 1.0 schema that fmpy ships
@@ -107,33 +107,31 @@ class Component:
 
 
 def system_components(case: Case, bridge: dict | None = None) -> tuple[list, list]:
-    """(components, connections) of a case: truck + road, or truck + bridge (flat road).
+    """(components, connections) of a case: truck + road, and the bridge FMU with ``bridge``
+    (the road to the truck's ``zRoad``, the deck to its ``zDeck``: separate connections).
     Connections are (start element, start connector, end element, end connector)."""
     truck_fmu = fmu_path(case.truck)
     nw = sum(1 for n in _variables(truck_fmu) if n.endswith(".zRoad"))
     wheels = range(1, nw + 1)
     if getattr(case, "speed_table", ()):
         raise ValueError("an SSP holds start values: a speed that varies in time cannot be given")
-    truck_conns = [f"wheel[{i}].{q}" for q in ("x", "zRoad") + TRUCK_RECORDED for i in wheels]
+    inputs = ("zRoad",) if bridge is None else ("zRoad", "zDeck")
+    truck_conns = [f"wheel[{i}].{q}" for q in ("x",) + inputs + TRUCK_RECORDED for i in wheels]
     truck = Component("truck", truck_fmu, truck_conns,
                       {**case.truck_params, "startPosition": case.start_position, "speed": case.speed})
+    road = Component("road", fmu_path("RoadProfile"),
+                     [f"wheel[{i}].{q}" for q in ("x", "z") for i in wheels], case.road_params)
+    links = [("truck", f"wheel[{i}].x", "road", f"wheel[{i}].x") for i in wheels]
+    links += [("road", f"wheel[{i}].z", "truck", f"wheel[{i}].zRoad") for i in wheels]
     if bridge is None:
-        road = Component("road", fmu_path("RoadProfile"),
-                         [f"wheel[{i}].{q}" for q in ("x", "z") for i in wheels], case.road_params)
-        links = [("truck", f"wheel[{i}].x", "road", f"wheel[{i}].x") for i in wheels]
-        links += [("road", f"wheel[{i}].z", "truck", f"wheel[{i}].zRoad") for i in wheels]
         return [truck, road], links
-    if case.road_params.get("kind", "psd") != "flat":
-        raise ValueError("an SSP with the bridge needs --road flat: an SSP 1.0 connection carries "
-                        "one output to one input, so the truck's wheel[i].zRoad cannot be the "
-                        "road's z plus the bridge's zDeck (truck-impact bridge adds them)")
     br = Component("bridge", fmu_path("Bridge"),
                    [f"wheel[{i}].{q}" for q in ("x", "force", "zDeck") for i in wheels]
                    + list(BRIDGE_RECORDED), bridge)
-    links = [("truck", f"wheel[{i}].x", "bridge", f"wheel[{i}].x") for i in wheels]
+    links += [("truck", f"wheel[{i}].x", "bridge", f"wheel[{i}].x") for i in wheels]
     links += [("truck", f"wheel[{i}].tireForce", "bridge", f"wheel[{i}].force") for i in wheels]
-    links += [("bridge", f"wheel[{i}].zDeck", "truck", f"wheel[{i}].zRoad") for i in wheels]
-    return [truck, br], links
+    links += [("bridge", f"wheel[{i}].zDeck", "truck", f"wheel[{i}].zDeck") for i in wheels]
+    return [truck, road, br], links
 
 
 def system_description(case: Case, bridge: dict | None = None, name: str = "truckImpact") -> str:
@@ -418,7 +416,7 @@ def cmd_ssp(a) -> int:
     print(f"{case.truck} at {case.speed:.3f} m/s ({case.speed / MPH:.1f} mph), road {dict(case.road)}, "
           f"{case.t_end:.3f} s at dt = {case.dt:g} s")
     if a.out:
-        parts = "truck + bridge (flat road)" if bridge is not None else "truck + road"
+        parts = "truck + road + bridge" if bridge is not None else "truck + road"
         print(f"SSP ({parts}): {a.out}  (SSD valid against the SSP 1.0 schema)")
     if a.input_csv:
         print(f"inputs for fmpy simulate: {a.input_csv}  (time, speed, wheel[i].x, wheel[i].zRoad)")
@@ -475,8 +473,8 @@ def add_subcommands(sub):
                        "tools, and/or the case's inputs as a CSV for fmpy simulate")
     add_case_options(s)
     s.add_argument("--length", type=positive("--length"), help="run length, m (psd: 800 ft, flat: 100)")
-    s.add_argument("--bridge", action="store_true", help="truck + bridge FMU instead of the road "
-                   "(needs --road flat); with --approach, --span, --bridge-set")
+    s.add_argument("--bridge", action="store_true", help="truck + road + bridge FMU (the road to "
+                   "the truck's zRoad, the deck to its zDeck); with --approach, --span, --bridge-set")
     add_bridge_options(s)
     s.add_argument("--out", help="the .ssp to write")
     s.add_argument("--input-csv", help="also write the inputs for fmpy simulate --input-file")

@@ -42,6 +42,13 @@ def bridge_crossing():
     return c, {"startPosition": start, "staticCorrection": True}
 
 
+def rough_bridge_crossing():
+    """H20-44 at 45 mph over the 25 m deck on an average road: truck + road + bridge."""
+    c = road_case("H20_44", 45 * MPH, "average", 3)
+    c, start = crossing(c, wheel_offsets("H20_44", c.truck_params), 5.0, 25.0)
+    return c, {"startPosition": start, "staticCorrection": True}
+
+
 def tire_names(case):
     n = 6 if case.truck == "HS20_44" else 4
     return [f"wheel[{i}].tireForce" for i in range(1, n + 1)]
@@ -118,17 +125,21 @@ def test_schema_check_is_not_vacuous(fmus):
 
 
 def test_bridge_ssd(fmus, tmp_path):
+    """truck + road + bridge: the road to the truck's zRoad, the deck to its zDeck."""
     case, bridge = bridge_crossing()
     text = system_description(case, bridge)
     assert schema_errors(text) == []
     root = ET.fromstring(text)
     comps = [c.get("name") for c in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS)]
-    assert comps == ["truck", "bridge"]
-    links = root.findall("ssd:System/ssd:Connections/ssd:Connection", NS)
-    assert len(links) == 18                           # x, tireForce -> bridge; zDeck -> truck
-    with pytest.raises(ValueError, match="road flat"):  # SSP 1.0 cannot add z + zDeck
-        write_ssp(bump(), tmp_path / "x.ssp", bridge)
-    assert not (tmp_path / "x.ssp").exists()
+    assert comps == ["truck", "road", "bridge"]
+    links = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+             for c in root.iterfind("ssd:System/ssd:Connections/ssd:Connection", NS)]
+    assert len(links) == 30                           # x -> road, z -> truck; x, tireForce -> bridge; zDeck -> truck
+    assert ("road", "wheel[6].z", "truck", "wheel[6].zRoad") in links
+    assert ("bridge", "wheel[6].zDeck", "truck", "wheel[6].zDeck") in links
+    assert len({(c, d) for _, _, c, d in links if c == "truck"}) == 12   # one source per truck input
+    write_ssp(bump(), tmp_path / "x.ssp", bridge)     # any road: no summing element needed
+    assert (tmp_path / "x.ssp").exists()
 
 
 # ---- libcosim -------------------------------------------------------------------------------
@@ -155,6 +166,22 @@ def test_libcosim_runs_the_ssp_like_the_harness(fmus, tmp_path, make):
     print(f"{case.truck} {case.road_params['kind']}: libcosim peak tire force vs harness default "
           f"{np.array2string(diff * 100, precision=3)} %")
     assert np.max(np.abs(diff)) < 0.03
+
+
+def test_libcosim_runs_truck_road_and_bridge(fmus, tmp_path):
+    """The three-FMU SSP (zRoad and zDeck separate connections) in libcosim equals the
+    harness's truck + road + bridge run in libcosim's order (Jacobi, held inputs)."""
+    case, bridge = rough_bridge_crossing()
+    names, rec_names = tire_names(case), ["midspan.deflection", "midspan.moment"]
+    t, rec = run_libcosim(write_ssp(case, tmp_path / "rough.ssp", bridge),
+                          {"bridge": rec_names, "truck": names})
+    jac = coupled_run(case, bridge, outputs=names, order="jacobi", interpolate=False)
+    errors = [rel(rec["bridge"][n], jac.bridge[n][1:]) for n in rec_names]
+    errors.append(rel(np.column_stack([rec["truck"][n] for n in names]), jac.truck.data[1:]))
+    print(f"truck + road + bridge, libcosim vs harness (Jacobi): mid-span deflection, moment, "
+          f"tire forces {', '.join(f'{e:.1e}' for e in errors)}")
+    assert max(errors) < 1e-9
+    assert 0.002 < np.ptp(rec["bridge"]["midspan.deflection"])   # the deck did move (> 2 mm)
 
 
 def test_libcosim_runs_the_bridge_ssp(fmus, tmp_path):
@@ -266,9 +293,8 @@ def test_ssp_command(fmus, tmp_path, capsys):
         assert {"SystemStructure.ssd", "resources/H20_44.fmu", "resources/RoadProfile.fmu"} <= set(z.namelist())
         assert 'name="dampingRatio"' in z.read("SystemStructure.ssd").decode()
     assert "valid against the SSP 1.0 schema" in capsys.readouterr().out
-    bad = tmp_path / "bad.ssp"
-    assert main(["ssp", "--mph", "20", "--bridge", "--out", str(bad)]) == 2
-    assert "needs --road flat" in capsys.readouterr().err and not bad.exists()
-    assert main(["ssp", "--road", "flat", "--mph", "20", "--bridge", "--out", str(bad)]) == 0
-    with zipfile.ZipFile(bad) as z:
-        assert "resources/Bridge.fmu" in z.namelist()
+    three = tmp_path / "bridge.ssp"
+    assert main(["ssp", "--road", "bump", "--mph", "20", "--bridge", "--out", str(three)]) == 0
+    assert "truck + road + bridge" in capsys.readouterr().out
+    with zipfile.ZipFile(three) as z:
+        assert {"resources/Bridge.fmu", "resources/RoadProfile.fmu"} <= set(z.namelist())
