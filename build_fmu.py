@@ -1,12 +1,15 @@
 #!/usr/bin/env python3
-"""Build the project's FMUs: ``python build_fmu.py [MODEL ...] [--sanitize] [--force]``.
+"""Build the project's FMUs: ``python build_fmu.py [MODEL ...] [--sanitize] [--platforms] [--force]``.
 
 For every model folder ``fmu_src/<Model>/`` with a ``spec.py``:
 
 1. the spec (one variable list) is turned into ``modelDescription.xml`` and the C files
    ``model_vars.h`` / ``model_vars.c`` (value references, start values, checks);
 2. the C sources are staged flat into ``sources/`` (so ``fmpy compile`` can rebuild them);
-3. the machine's C compiler builds ``binaries/linux64/<Model>.so``;
+3. the machine's C compiler builds ``binaries/linux64/<Model>.so``; with ``--platforms`` the
+   ``ziglang`` package (extra ``cross``) also cross-compiles ``binaries/win64/<Model>.dll``,
+   ``binaries/darwin64/<Model>.dylib`` (universal: x86_64 + arm64) and
+   ``binaries/aarch64-linux/<Model>.so`` (see CROSS);
 4. everything is zipped into ``build/fmus/<Model>.fmu``.
 
 The GUID is a hash of the model description and the sources. A model is rebuilt only when
@@ -21,8 +24,10 @@ import os
 import platform
 import re
 import shutil
+import struct
 import subprocess
 import sys
+import tempfile
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -39,6 +44,21 @@ SANITIZE_FLAGS = ["-shared", "-fPIC", "-O1", "-g", "-std=c99", "-Wall", "-Wextra
                   "-fvisibility=hidden", "-fno-omit-frame-pointer",
                   "-fsanitize=address,undefined,float-cast-overflow",
                   "-fno-sanitize-recover=undefined,float-cast-overflow"]
+
+
+# Cross builds (--platforms): FMU platform folder -> (zig targets, library suffix). FMI 2.0
+# names win64, darwin64 (and linux64, which the machine's cc builds); for other platforms
+# FMI 2.0.5 asks for the FMI 3.0 platform tuple, here aarch64-linux (fmpy's platform_tuple).
+# darwin64 is one universal (fat) dylib of an x86_64 and an arm64 build: FMI 2.0 has only
+# darwin64 for macOS, and fmpy (like most FMI 2 importers) loads binaries/darwin64 on Apple
+# silicon too, so both kinds of Mac find their code in the one folder they look in.
+CROSS = {
+    "win64": (("x86_64-windows-gnu",), ".dll"),
+    "darwin64": (("x86_64-macos", "aarch64-macos"), ".dylib"),
+    "aarch64-linux": (("aarch64-linux-gnu",), ".so"),
+}
+# -s: no debug info (no .pdb beside the DLL, nothing machine-specific in the binary).
+CROSS_FLAGS = ["-shared", "-O2", "-std=c99", "-Wall", "-Wextra", "-fvisibility=hidden", "-s"]
 
 
 def discover() -> list[str]:
@@ -216,11 +236,103 @@ def generate_xml(spec: ModelSpec, source_files: list[str]) -> str:
     return "\n".join(out)
 
 
+# ---- cross builds -----------------------------------------------------------------------
+
+def zig_cc() -> tuple[list[str], str]:
+    """The command of ziglang's C compiler and the package version (for the build stamp)."""
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+        zig_version = version("ziglang")
+    except PackageNotFoundError:
+        sys.exit("build_fmu.py: --platforms cross-compiles with the ziglang package, which is not "
+                 "installed: pip install -e '.[cross]'")
+    return [sys.executable, "-m", "ziglang", "cc"], zig_version
+
+
+MACHO_MAGIC_64 = 0xFEEDFACF
+FAT_MAGIC = 0xCAFEBABE
+CPU_TYPE_ARM64 = 0x0100000C
+
+
+def universal_macho(thin: list[bytes]) -> bytes:
+    """One fat Mach-O file holding the given thin 64-bit Mach-O images (what ``lipo -create``
+    writes): a big-endian fat header, one fat_arch record per image, each image at an
+    offset aligned to its page size (16 KiB for arm64, 4 KiB otherwise)."""
+    archs, offset = [], 4096  # the header and records fit in the first 4 KiB
+    for image in thin:
+        magic, cputype, cpusubtype = struct.unpack_from("<III", image)
+        if magic != MACHO_MAGIC_64:
+            raise ValueError("universal_macho: not a thin 64-bit little-endian Mach-O image")
+        align = 14 if cputype == CPU_TYPE_ARM64 else 12
+        offset = -(-offset // (1 << align)) * (1 << align)
+        archs.append((cputype, cpusubtype, offset, len(image), align))
+        offset += len(image)
+    out = bytearray(struct.pack(">II", FAT_MAGIC, len(thin)))
+    for arch in archs:
+        out += struct.pack(">iiIII", *arch)
+    for (_, _, off, size, _), image in zip(archs, thin):
+        out += bytes(off - len(out)) + image
+    return bytes(out)
+
+
+def cross_compile(name: str, platforms: list[str], sources_dir: Path, c_files: list[str],
+                  bin_root: Path) -> None:
+    """binaries/<platform>/<name><suffix> for each of `platforms` (keys of CROSS), with zig cc;
+    all targets are compiled at once (each in its own folder, since zig writes import
+    libraries beside a DLL), then copied into place."""
+    zig, _ = zig_cc()
+    common = [*CROSS_FLAGS, f"-I{sources_dir}", f"-I{fmi_headers()}",
+              *[str(sources_dir / f) for f in c_files], "-lm"]
+    with tempfile.TemporaryDirectory(prefix=f"cross-{name}-") as tmp:
+        jobs = []
+        for plat in platforms:
+            targets, suffix = CROSS[plat]
+            for target in targets:
+                d = Path(tmp) / target
+                d.mkdir()
+                out = d / f"{name}{suffix}"
+                extra = [f"-Wl,-install_name,@rpath/{name}{suffix}"] if suffix == ".dylib" else []
+                cmd = [*zig, "-target", target, *common, *extra, "-o", str(out)]
+                jobs.append((plat, target, out, cmd,
+                             subprocess.Popen(cmd, cwd=d, stdout=subprocess.PIPE,
+                                              stderr=subprocess.STDOUT, text=True)))
+        failed = []
+        for plat, target, out, cmd, proc in jobs:
+            log = proc.communicate()[0]
+            if proc.returncode != 0:
+                failed.append(f"{target}:\n{' '.join(cmd)}\n{log}")
+            elif log.strip():
+                print(log, file=sys.stderr)
+        if failed:
+            sys.exit(f"build_fmu.py: cross-compiling {name} failed for " + "\n".join(failed))
+        for plat in platforms:
+            targets, suffix = CROSS[plat]
+            images = [(Path(tmp) / t / f"{name}{suffix}").read_bytes() for t in targets]
+            dst = bin_root / plat / f"{name}{suffix}"
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            dst.write_bytes(universal_macho(images) if len(images) > 1 else images[0])
+
+
 # ---- build --------------------------------------------------------------------------
 
-def build_one(name: str, out_dir: Path, flags: list[str], force: bool) -> Path:
+def work_root(out_dir: Path) -> Path:
+    """Where a build stages its files: build/work (build/work-sanitize) for the default
+    folders, <out>/.work for any other --out."""
+    if out_dir == ROOT / "build" / "fmus":
+        return ROOT / "build" / "work"
+    if out_dir == ROOT / "build" / "fmus-sanitize":
+        return ROOT / "build" / "work-sanitize"
+    return out_dir / ".work"
+
+
+def shown(path: Path) -> Path:
+    return path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+
+
+def build_one(name: str, out_dir: Path, flags: list[str], force: bool,
+              platforms: list[str] = ()) -> Path:
     spec = load_spec(name)
-    work = ROOT / "build" / ("work-sanitize" if out_dir.name.endswith("sanitize") else "work") / name
+    work = work_root(out_dir) / name
     sources_dir = work / "sources"
     files: dict[str, bytes] = {}
     for p in [*spec.sources, *spec.headers]:
@@ -238,12 +350,13 @@ def build_one(name: str, out_dir: Path, flags: list[str], force: bool) -> Path:
     digest.update(xml.encode())
     h = digest.hexdigest()
     guid = "{%s-%s-%s-%s-%s}" % (h[0:8], h[8:12], h[12:16], h[16:20], h[20:32])
-    stamp = hashlib.sha256((h + " ".join(flags) + platform.machine()).encode()).hexdigest()
+    cross = " ".join(platforms) + (f" zig {zig_cc()[1]}" if platforms else "")
+    stamp = hashlib.sha256((h + " ".join(flags) + platform.machine() + cross).encode()).hexdigest()
 
     fmu_path = out_dir / f"{name}.fmu"
     stamp_path = work / "stamp"
     if not force and fmu_path.exists() and stamp_path.exists() and stamp_path.read_text() == stamp:
-        print(f"up to date: {fmu_path.relative_to(ROOT)}")
+        print(f"up to date: {shown(fmu_path)}")
         return fmu_path
 
     if work.exists():
@@ -264,6 +377,8 @@ def build_one(name: str, out_dir: Path, flags: list[str], force: bool) -> Path:
         sys.exit(f"build_fmu.py: compiling {name} failed:\n{' '.join(cmd)}\n{res.stderr}")
     if res.stderr.strip():
         print(res.stderr, file=sys.stderr)
+    if platforms:
+        cross_compile(name, list(platforms), sources_dir, c_files, work / "binaries")
 
     out_dir.mkdir(parents=True, exist_ok=True)
     tmp = fmu_path.with_suffix(".fmu.tmp")
@@ -273,7 +388,8 @@ def build_one(name: str, out_dir: Path, flags: list[str], force: bool) -> Path:
                 z.write(p, p.relative_to(work).as_posix())
     tmp.replace(fmu_path)  # never leave a half-written FMU behind
     stamp_path.write_text(stamp)
-    print(f"built {fmu_path.relative_to(ROOT)} ({len(spec.variables)} variables, GUID {guid})")
+    plats = ", ".join(["linux64", *platforms])
+    print(f"built {shown(fmu_path)} ({len(spec.variables)} variables, {plats}, GUID {guid})")
     return fmu_path
 
 
@@ -282,15 +398,30 @@ def main(argv=None) -> int:
     ap.add_argument("models", nargs="*", help=f"models to build (default: all of {', '.join(discover())})")
     ap.add_argument("--sanitize", action="store_true",
                     help="AddressSanitizer + UndefinedBehaviorSanitizer build into build/fmus-sanitize/")
+    ap.add_argument("--platforms", nargs="?", const="all", metavar="LIST",
+                    help="also cross-compile (ziglang package, extra 'cross') for the comma-"
+                         f"separated platforms of {', '.join(CROSS)} (default: all of them)")
+    ap.add_argument("--out", type=Path, help="folder for the FMUs (default build/fmus/)")
     ap.add_argument("--force", action="store_true", help="rebuild even if nothing changed")
     args = ap.parse_args(argv)
     known = discover()
     for m in args.models:
         if m not in known:
             ap.error(f"unknown model {m!r}; known: {', '.join(known)}")
+    platforms = []
+    if args.platforms:
+        platforms = list(CROSS) if args.platforms == "all" else args.platforms.split(",")
+        bad = [p for p in platforms if p not in CROSS]
+        if bad:
+            ap.error(f"unknown platform {', '.join(bad)}; known: {', '.join(CROSS)} "
+                     "(linux64 is always built, with the machine's cc)")
+        if args.sanitize:
+            ap.error("--sanitize builds linux64 only; leave out --platforms")
     out_dir = ROOT / "build" / ("fmus-sanitize" if args.sanitize else "fmus")
+    if args.out:
+        out_dir = args.out.resolve()
     for m in args.models or known:
-        build_one(m, out_dir, SANITIZE_FLAGS if args.sanitize else CFLAGS, args.force)
+        build_one(m, out_dir, SANITIZE_FLAGS if args.sanitize else CFLAGS, args.force, platforms)
     return 0
 
 
