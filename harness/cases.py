@@ -13,9 +13,18 @@ FMU and the road FMU and returns a :class:`CaseResult`. Definitions used everywh
   after the wheel reaches it).
 * Road runs: the paper's 800 ft; the truck starts with its last axle at the start of the
   profile (fully on it) and the maximum is taken over the whole run.
+* Road averaging (``average``, docs/paper-readings.md): ``"none"``, one road per run (a real
+  road is one realization; the default for users' studies); ``"profile"``, the truck drives
+  one road that is the mean of ``realizations`` seeded roads (the road FMU's
+  ``realizations``; the paper's reading); ``"response"``, ``realizations`` runs on those
+  roads, the maximum taken of the mean force history. Realization r of seed s is
+  ``roadgen.realization_seed(s, r)``, r = 0 being seed s itself, so the three readings of one
+  seed share their roads.
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,6 +49,8 @@ SETTINGS = {
 }
 
 ROAD_CLASSES = ("very_good", "good", "average", "poor")
+AVERAGES = ("none", "profile", "response")
+PAPER_REALIZATIONS = 5      # "the average ... from five simulations" (paper, Figs. 14-17)
 
 
 @dataclass(frozen=True)
@@ -53,6 +64,7 @@ class Case:
     start_position: float = 0.0
     road_rate: str = "secant"          # master.run(rate=...): "slope" holds a step bump's edge
     speed_table: tuple = ()            # ((t, v), ...) for a speed that varies (else constant)
+    response_runs: int = 1             # average="response": runs whose force histories are averaged
 
     @property
     def road_params(self) -> dict:
@@ -88,7 +100,12 @@ def make_case(truck: str, speed: float, road: dict, params: dict | None = None,
 
 
 def wheel_offsets(truck: str, params: dict | None = None) -> np.ndarray:
-    with FMUInstance(fmu_path(truck), "offsets", params) as inst:
+    return _wheel_offsets(truck, tuple(sorted((params or {}).items()))).copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _wheel_offsets(truck: str, params: tuple) -> np.ndarray:
+    with FMUInstance(fmu_path(truck), "offsets", dict(params)) as inst:
         inst.setup_experiment()
         inst.enter_initialization()
         n = wheel_count(inst)
@@ -109,11 +126,18 @@ def bump_case(truck: str, speed: float, damping: float, setting: str = "paper",
 
 
 def road_case(truck: str, speed: float, road_class: str, seed: int, setting: str = "paper",
-              params: dict | None = None, method: str = "filter", roughness_scale: float = 1.0) -> Case:
+              params: dict | None = None, method: str = "filter", roughness_scale: float = 1.0,
+              average: str = "none", realizations: int = PAPER_REALIZATIONS) -> Case:
     """A road run; ``roughness_scale`` multiplies the class's roughness coefficient A
-    (a sensitivity study; 1 is the paper's A)."""
+    (a sensitivity study; 1 is the paper's A); ``average`` and ``realizations``: see the
+    module's docstring (``realizations`` is ignored for ``average="none"``)."""
     if road_class not in ROAD_CLASSES:
         raise ValueError(f"unknown road class {road_class!r}; expected one of {', '.join(ROAD_CLASSES)}")
+    if average not in AVERAGES:
+        raise ValueError(f"average must be one of {', '.join(AVERAGES)}, got {average!r}")
+    if average != "none" and (isinstance(realizations, bool) or not isinstance(realizations, int)
+                              or realizations < 1):
+        raise ValueError(f"realizations must be an integer >= 1, got {realizations!r}")
     s = SETTINGS[setting]
     p = {"dampingRatio": 0.1, "solverStep": s["solverStep"], **(params or {})}
     start = -wheel_offsets(truck, p).min()  # last axle at the start of the profile
@@ -121,11 +145,16 @@ def road_case(truck: str, speed: float, road_class: str, seed: int, setting: str
     if roughness_scale != 1.0:
         import roadgen
         road.update(roadClass="", roughness=roadgen.roughness_from_preset(road_class) * roughness_scale)
-    return make_case(truck, speed, road, p, PAPER_RUN_LENGTH / speed, s["dt"], start)
+    if average == "profile" and realizations > 1:
+        road["realizations"] = realizations
+    case = make_case(truck, speed, road, p, PAPER_RUN_LENGTH / speed, s["dt"], start)
+    if average == "response" and realizations > 1:
+        case = dataclasses.replace(case, response_runs=realizations)
+    return case
 
 
-def run_case(case: Case, keep_history: bool = False, outputs: list[str] | None = None) -> CaseResult:
-    """Run a case with the truck FMU and the road FMU."""
+def _run_once(case: Case, outputs: list[str] | None = None):
+    """(master.Result, number of wheels) of one run of the truck FMU on the road FMU."""
     road = FMUInstance(fmu_path("RoadProfile"), "road", case.road_params)
     try:
         road.initialize()
@@ -137,6 +166,38 @@ def run_case(case: Case, keep_history: bool = False, outputs: list[str] | None =
                       outputs=outputs, truck_instance=truck, rate=case.road_rate)
     finally:
         road.terminate()
+    return res, nw
+
+
+def realization_cases(case: Case) -> list[Case]:
+    """The one-road cases whose force histories a ``response``-averaged case averages."""
+    import roadgen
+
+    road = case.road_params
+    seed = int(road.get("seed", 0))
+    return [dataclasses.replace(case, response_runs=1, road=tuple(sorted(
+        {**road, "seed": roadgen.realization_seed(seed, r)}.items())))
+        for r in range(case.response_runs)]
+
+
+def _run_response_average(case: Case, outputs: list[str] | None = None):
+    """The mean force history of the runs on realizations 0 .. N-1 of the case's road."""
+    if case.road_params.get("kind") != "psd":
+        raise ValueError("average='response' needs a psd road (it averages over its seeds)")
+    total, nw = None, 0
+    for sub in realization_cases(case):
+        res, nw = _run_once(sub, outputs)
+        if total is None:
+            total = res
+            total.data = total.data.copy()
+        else:
+            total.data += res.data
+    total.data /= case.response_runs
+    return total, nw
+
+
+def reduce_forces(case: Case, res, nw: int, keep_history: bool = False) -> CaseResult:
+    """Maxima and statics per wheel and per axle (larger wheel line) of a run's histories."""
     wheel_max, wheel_static, axle_max, axle_static = {}, {}, {}, {}
     for q in QUANTITIES:
         names = [f"wheel[{i}].{q}Force" for i in range(1, nw + 1)]
@@ -148,9 +209,20 @@ def run_case(case: Case, keep_history: bool = False, outputs: list[str] | None =
                       res if keep_history else None)
 
 
+def run_case(case: Case, keep_history: bool = False, outputs: list[str] | None = None) -> CaseResult:
+    """Run a case with the truck FMU and the road FMU (a ``response``-averaged case: its
+    runs, and the maxima of the mean force history)."""
+    if case.response_runs > 1:
+        res, nw = _run_response_average(case, outputs)
+    else:
+        res, nw = _run_once(case, outputs)
+    return reduce_forces(case, res, nw, keep_history)
+
+
 def speed_mph(case: Case) -> float:
     return round(case.speed / MPH, 6)
 
 
 __all__ = ["Case", "CaseResult", "make_case", "bump_case", "road_case", "run_case", "SETTINGS",
-           "MPH", "FT", "INCH", "KIP", "ROAD_CLASSES", "QUANTITIES"]
+           "MPH", "FT", "INCH", "KIP", "ROAD_CLASSES", "QUANTITIES", "AVERAGES",
+           "PAPER_REALIZATIONS", "realization_cases", "reduce_forces"]

@@ -1,7 +1,8 @@
 """``truck-impact``: the command line of the harness.
 
-    truck-impact run --truck HS20_44 --road psd --road-class good --seed 1 --mph 55
+    truck-impact run --truck HS20_44 --road psd --road-class good --seed 1 --mph 55 [--average ...]
     truck-impact table 4 [--markdown | --csv] [--seeds 5] [--setting paper|converged]
+    truck-impact table 13 --readings      # the three readings of the road averaging side by side
     truck-impact paper --out DIR
 
 Bad input gives one line naming the problem and exit status 2; nothing half-written is left
@@ -20,8 +21,9 @@ import numpy as np
 
 from . import ROOT, TRUCKS
 from . import master
-from .cases import (FT, KIP, MPH, QUANTITIES, ROAD_CLASSES, SETTINGS, bump_case, make_case,
-                    road_case, run_case, wheel_offsets)
+from .cases import (AVERAGES, FT, KIP, MPH, PAPER_REALIZATIONS, QUANTITIES, ROAD_CLASSES,
+                    SETTINGS, bump_case, make_case, road_case, run_case, wheel_offsets)
+from .paper import PAPER_AVERAGE
 from .fmu import FMUError
 
 
@@ -130,6 +132,8 @@ def cmd_run(a) -> int:
     setting = SETTINGS[a.setting]
     dt = a.dt or setting["dt"]
     truck_params.setdefault("solverStep", a.solver_step or min(setting["solverStep"], dt))
+    if a.average != "none" and a.road != "psd":
+        raise UserError(f"--average {a.average} averages psd roads; --road is {a.road}")
     if a.road == "bump":
         c = bump_case(a.truck, speed, truck_params.get("dampingRatio", 0.1), a.setting, truck_params,
                       height=a.bump_height)
@@ -142,8 +146,13 @@ def cmd_run(a) -> int:
         c = road_case(a.truck, speed, a.road_class if a.road_class in ROAD_CLASSES else "good", a.seed,
                       a.setting, truck_params, a.method)
         road = {**c.road_params, "roadClass": a.road_class, **road_params}
+        if a.average == "profile":
+            road["realizations"] = a.realizations
         t_end = (a.length or 800 * FT) / speed
         c = make_case(a.truck, speed, road, c.truck_params, t_end, dt, c.start_position)
+        if a.average == "response":
+            import dataclasses
+            c = dataclasses.replace(c, response_runs=a.realizations)
     elif a.road == "table":
         if not a.profile:
             raise UserError("--road table needs --profile FILE (CSV with x,zLeft,zRight)")
@@ -166,6 +175,8 @@ def cmd_run(a) -> int:
     res = run_case(c, keep_history=bool(a.out))
     print(f"{a.truck} at {speed:.3f} m/s ({speed / MPH:.1f} mph), road {dict(c.road)}, "
           f"{c.t_end:.3f} s at dt = {dt:g} s")
+    if a.average != "none":
+        print(f"road averaging: {a.average} of {a.realizations} realizations (docs/paper-readings.md)")
     print(f"{'axle':>5} {'quantity':>11} {'static kN':>10} {'max kN':>10} {'max kips':>9} {'impact %':>9}")
     for j in range(len(res.axle_max["tire"])):
         for q in QUANTITIES:
@@ -193,11 +204,19 @@ def table_number(s):
 
 
 def cmd_table(a) -> int:
-    from .paper import build_tables, format_table
+    from .paper import READINGS, TABLES, build_tables, format_table
     fmt = "csv" if a.csv else "markdown" if a.markdown else "text"
-    tables = build_tables([a.number], a.setting, a.seeds, a.workers, progress=None)
-    print(f"setting: {a.setting} ({SETTINGS[a.setting]}), seeds per road case: {a.seeds}")
-    print(format_table(a.number, tables[a.number], fmt))
+    tables = build_tables([a.number], a.setting, a.seeds, a.workers, progress=None,
+                          average=a.average, realizations=a.realizations)
+    others = {}
+    if a.readings and TABLES[a.number].kind != "bump":
+        for r in READINGS:
+            if r != a.average:
+                others[r] = build_tables([a.number], a.setting, a.seeds, a.workers, progress=None,
+                                         average=r, realizations=a.realizations)[a.number]
+    print(f"setting: {a.setting} ({SETTINGS[a.setting]}), seeds per road case: {a.seeds}, "
+          f"road averaging: {a.average}" + (f" of {a.realizations}" if a.average != "none" else ""))
+    print(format_table(a.number, tables[a.number], fmt, others))
     return 0
 
 
@@ -211,7 +230,8 @@ def cmd_paper(a) -> int:
     try:
         write_report(tmp, setting=a.setting, seeds=a.seeds, workers=a.workers, figures=not a.no_figures,
                      band_seeds=a.band_seeds, sensitivity=not a.no_sensitivity,
-                     compare_setting=None if a.no_compare else "converged")
+                     compare_setting=None if a.no_compare else "converged", average=a.average,
+                     readings=not a.no_readings)
         out.mkdir(exist_ok=True)
         for p in tmp.iterdir():
             dst = out / p.name
@@ -222,6 +242,16 @@ def cmd_paper(a) -> int:
         shutil.rmtree(tmp, ignore_errors=True)
     print(f"report: {out / 'report.md'}")
     return 0
+
+
+def add_average_arguments(ap, default: str):
+    """--average and --realizations: how road realizations are averaged (docs/paper-readings.md)."""
+    ap.add_argument("--average", choices=AVERAGES, default=default,
+                    help="road averaging: none (one road per run), profile (drive the mean of "
+                         "--realizations roads: the paper's reading), response (maximum of the mean "
+                         f"force history of --realizations runs); default {default}")
+    ap.add_argument("--realizations", type=int, default=PAPER_REALIZATIONS,
+                    help=f"roads averaged by --average profile|response (paper: {PAPER_REALIZATIONS})")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -249,6 +279,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="truck FMU parameter")
     r.add_argument("--road-set", action="append", metavar="NAME=VALUE", help="road FMU parameter")
     r.add_argument("--out", help="write the force histories to this CSV")
+    add_average_arguments(r, "none")
     r.set_defaults(func=cmd_run)
 
     t = sub.add_parser("table", help="the paper's Table N recomputed, beside the paper's values")
@@ -259,6 +290,9 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--seeds", type=int, default=5, help="road realizations per case (paper: 5)")
     t.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
     t.add_argument("--workers", type=int, default=None)
+    add_average_arguments(t, PAPER_AVERAGE)
+    t.add_argument("--readings", action="store_true",
+                   help="also compute the other readings of the road averaging and show them beside")
     t.set_defaults(func=cmd_table)
 
     p = sub.add_parser("paper", help="every table and figure of the paper into DIR with report.md")
@@ -273,6 +307,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--no-figures", action="store_true")
+    add_average_arguments(p, PAPER_AVERAGE)
+    p.add_argument("--no-readings", action="store_true",
+                   help="skip computing the other two readings of the road averaging")
     p.set_defaults(func=cmd_paper)
 
     from . import sweep  # sweep, summarize: Monte-Carlo campaigns (docs/sweeps.md)
@@ -286,7 +323,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     ap = parser()
     a = ap.parse_args(argv)
-    for name in ("seeds", "workers", "band_seeds"):
+    for name in ("seeds", "workers", "band_seeds", "realizations"):
         v = getattr(a, name, None)
         if v is not None and v < 1:
             ap.error(f"--{name} must be >= 1, got {v}")

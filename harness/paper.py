@@ -12,9 +12,14 @@ from pathlib import Path
 import numpy as np
 
 from .batch import run_cases
-from .cases import FT, KIP, MPH, ROAD_CLASSES, bump_case, road_case
+from .cases import AVERAGES, FT, KIP, MPH, PAPER_REALIZATIONS, ROAD_CLASSES, bump_case, road_case
 
 TABLE_DIR = Path(__file__).resolve().parent / "paper_tables"
+#: The reading of the paper's road studies used for Tables 5-15 (docs/paper-readings.md): the
+#: trucks drove the average of five simulated profiles, the profiles its Figs. 14-17 show.
+PAPER_AVERAGE = "profile"
+#: The readings a report shows side by side: the paper's first.
+READINGS = (PAPER_AVERAGE,) + tuple(a for a in AVERAGES if a != PAPER_AVERAGE)
 AXLES = {"H20_44": ("front", "rear"), "HS20_44": ("steer", "tractor", "trailer")}
 
 
@@ -72,11 +77,14 @@ class Row:
 
 
 def _cases_for(spec: TableSpec, setting: str, seeds: int, params: dict | None,
-               roughness_scale: float = 1.0):
-    """[(row key, column prefix, case)] for a table."""
+               roughness_scale: float = 1.0, average: str = PAPER_AVERAGE,
+               realizations: int = PAPER_REALIZATIONS):
+    """[(row key, column prefix, case)] for a table; road cases under the reading ``average``
+    (one case per seed; under an averaged reading each is one average of ``realizations``)."""
     out = []
     p = params or {}
     rs = roughness_scale
+    avg = {"average": average, "realizations": realizations}
     for prow in paper_rows(spec.number):
         axle = prow["axle"]
         if spec.kind == "bump":
@@ -89,19 +97,21 @@ def _cases_for(spec: TableSpec, setting: str, seeds: int, params: dict | None,
             key = {"axle": axle, "speed_mph": mph, "road": road}
             for seed in range(1, seeds + 1):
                 out.append((key, "", road_case(spec.truck, mph * MPH, road, seed, setting, p,
-                                               roughness_scale=rs)))
+                                               roughness_scale=rs, **avg)))
         else:
             L2 = float(prow["L2_ft"])
             key = {"axle": axle, "L2_ft": L2}
             for seed in range(1, seeds + 1):
                 out.append((key, "", road_case(spec.truck, 55 * MPH, "good", seed, setting,
                                                 {**p, "trailerAxleDistance": L2 * FT},
-                                                roughness_scale=rs)))
+                                                roughness_scale=rs, **avg)))
     return out
 
 
-def table_cases(numbers, setting="paper", seeds=5, params=None, roughness_scale=1.0):
-    return {n: _cases_for(TABLES[n], setting, seeds, params, roughness_scale) for n in numbers}
+def table_cases(numbers, setting="paper", seeds=5, params=None, roughness_scale=1.0,
+                average=PAPER_AVERAGE, realizations=PAPER_REALIZATIONS):
+    return {n: _cases_for(TABLES[n], setting, seeds, params, roughness_scale, average, realizations)
+            for n in numbers}
 
 
 def _paper_lookup(spec):
@@ -163,12 +173,16 @@ def assemble(n: int, cases, results, mean_seeds: int | None = None) -> list[Row]
 
 
 def build_tables(numbers, setting="paper", seeds=5, workers=None, progress=None, params=None,
-                 executor=None, mean_seeds=None, roughness_scale=1.0):
+                 executor=None, mean_seeds=None, roughness_scale=1.0, average=PAPER_AVERAGE,
+                 realizations=PAPER_REALIZATIONS):
     """Run every case the tables need (shared cases once) and assemble them.
 
     ``params``: truck parameter overrides for every case (e.g. a calibration trial);
-    ``seeds`` road realizations per case, of which the first ``mean_seeds`` give the value."""
-    per_table = table_cases(numbers, setting, seeds, params, roughness_scale)
+    ``seeds`` road seeds per cell, of which the first ``mean_seeds`` give the value; each seed
+    is one realization of the table value under the reading ``average`` (``"profile"``: one
+    run on the mean of ``realizations`` roads; ``"response"``: the maximum of the mean force
+    history of ``realizations`` runs; ``"none"``: one run on one road)."""
+    per_table = table_cases(numbers, setting, seeds, params, roughness_scale, average, realizations)
     flat = [c for n in numbers for (_, _, c) in per_table[n]]
     results = run_cases(flat, workers=workers, progress=progress, label="paper runs",
                         executor=executor)
@@ -195,21 +209,30 @@ def differences(n: int, rows: list[Row]) -> dict[str, np.ndarray]:
             for c in impact_columns(spec)}
 
 
-def format_table(n: int, rows: list[Row], fmt: str = "text") -> str:
+def format_table(n: int, rows: list[Row], fmt: str = "text", others: dict | None = None) -> str:
+    """Table n as text, markdown or CSV: ours beside the paper's, the difference, the spread;
+    ``others``: {label: rows of the same table} shown as extra columns (e.g. other readings
+    of the paper's road averaging)."""
     spec = TABLES[n]
     keys = list(rows[0].key) if rows else []
     cols = impact_columns(spec)
+    others = others or {}
     header = keys + [h for c in cols for h in (f"{c} (ours)", f"{c} (paper)", "diff")]
     if spec.kind in ("road", "L2"):
         header += [f"{c} std" for c in cols]
+        header += [f"{c} ({label})" for label in others for c in cols]
     lines = []
-    for r in rows:
+    for i, r in enumerate(rows):
         vals = [str(r.key[k]) if not isinstance(r.key[k], float) else f"{r.key[k]:g}" for k in keys]
         for c in cols:
             o, p = r.ours.get(c, np.nan), r.paper.get(c, np.nan)
             vals += [f"{o:.2f}", "N/A" if np.isnan(p) else f"{p:.2f}", "" if np.isnan(p) else f"{o - p:+.2f}"]
         if spec.kind in ("road", "L2"):
             vals += [f"{r.spread[c][0]:.2f}" if c in r.spread else "" for c in cols]
+            for other in others.values():
+                if other[i].key != r.key:
+                    raise ValueError(f"Table {n}: the rows to show beside it are not the same cells")
+                vals += [f"{other[i].ours.get(c, np.nan):.2f}" for c in cols]
         lines.append(vals)
     d = differences(n, rows)
     summary = "; ".join(f"{c}: mean |diff| {np.nanmean(np.abs(v)):.2f}, max |diff| {np.nanmax(np.abs(v)):.2f} points"
@@ -233,4 +256,5 @@ def format_table(n: int, rows: list[Row], fmt: str = "text") -> str:
 
 
 __all__ = ["TABLES", "TableSpec", "Row", "paper_rows", "table_cases", "assemble", "build_tables",
-           "differences", "format_table", "impact_columns", "ROAD_CLASSES"]
+           "differences", "format_table", "impact_columns", "ROAD_CLASSES", "PAPER_AVERAGE",
+           "READINGS"]

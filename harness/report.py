@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from .batch import run_cases
-from .cases import KIP, MPH, ROAD_CLASSES, SETTINGS, bump_case, road_case
-from .paper import TABLES, build_tables, differences, format_table, impact_columns
+from .cases import KIP, MPH, PAPER_REALIZATIONS, ROAD_CLASSES, SETTINGS, bump_case, road_case
+from .paper import (PAPER_AVERAGE, READINGS, TABLES, build_tables, differences, format_table,
+                    impact_columns)
 
 FIGURE_CASES = {
     # paper figure -> (title, case factory, output)
@@ -26,13 +27,13 @@ FIGURE_CASES = {
     "fig09": ("Fig. 9: HS20-44 tractor tire force, 1/2 in bump, 35 mph, damped",
               lambda s: bump_case("HS20_44", 35 * MPH, 0.1, s), "axle[2]", "tire"),
     "fig18": ("Fig. 18: H20-44 rear suspension force, average road, 75 mph",
-              lambda s: road_case("H20_44", 75 * MPH, "average", 1, s), "axle[2]", "suspension"),
+              lambda s: road_case("H20_44", 75 * MPH, "average", 1, s, average=PAPER_AVERAGE), "axle[2]", "suspension"),
     "fig19": ("Fig. 19: H20-44 rear tire force, average road, 75 mph",
-              lambda s: road_case("H20_44", 75 * MPH, "average", 1, s), "axle[2]", "tire"),
+              lambda s: road_case("H20_44", 75 * MPH, "average", 1, s, average=PAPER_AVERAGE), "axle[2]", "tire"),
     "fig20": ("Fig. 20: HS20-44 tractor suspension force, average road, 75 mph",
-              lambda s: road_case("HS20_44", 75 * MPH, "average", 1, s), "axle[2]", "suspension"),
+              lambda s: road_case("HS20_44", 75 * MPH, "average", 1, s, average=PAPER_AVERAGE), "axle[2]", "suspension"),
     "fig21": ("Fig. 21: HS20-44 tractor tire force, average road, 75 mph",
-              lambda s: road_case("HS20_44", 75 * MPH, "average", 1, s), "axle[2]", "tire"),
+              lambda s: road_case("HS20_44", 75 * MPH, "average", 1, s, average=PAPER_AVERAGE), "axle[2]", "tire"),
 }
 IMPACT_FIGURES = {5: 22, 6: 23, 7: 24, 8: 25, 9: 26, 10: 27, 11: 28, 12: 29, 13: 30, 14: 31}
 
@@ -77,15 +78,17 @@ def history_figures(out: Path, setting: str, plt) -> list[tuple[str, str]]:
 
 
 def profile_figures(out: Path, plt) -> list[tuple[str, str]]:
+    """Figs. 14-17: the road of seed 1 under the paper's reading, the mean of five
+    realizations (the profile the trucks drive in the road tables' seed-1 runs)."""
     import roadgen
     made = []
     for k, cls in enumerate(ROAD_CLASSES):
-        profiles = [roadgen.make_profile("psd", preset=cls, seed=s, method="filter") for s in range(1, 6)]
-        x = profiles[0].x
+        prof = roadgen.make_profile("psd", preset=cls, seed=1, method="filter",
+                                    realizations=PAPER_REALIZATIONS)
         fig, ax = plt.subplots(figsize=(7, 3))
         for track in ("left", "right"):
-            mean = np.mean([getattr(p, f"z_{track}") for p in profiles], axis=0)
-            ax.plot(x, mean * 1000, lw=0.8, label=f"{track} line, mean of 5")
+            ax.plot(prof.x, getattr(prof, f"z_{track}") * 1000, lw=0.8,
+                    label=f"{track} line, mean of {PAPER_REALIZATIONS}")
         title = f"Fig. {14 + k}: {cls.replace('_', ' ')} road, average of five simulations"
         made.append(_save(fig, ax, out, f"fig{14 + k}", title, "distance (m)", "elevation (mm)"))
     return made
@@ -125,10 +128,12 @@ def impact_figures(out: Path, tables: dict, plt) -> list[tuple[str, str]]:
 
 
 def sensitivity_study(setting, seeds, workers, scales=(0.5, 0.2)) -> dict:
+    """One road per run (reading ``none``) with the class's PSD scaled: a diagnosis of the
+    roughness level; scale 1/5 is, in distribution, the reading ``profile``."""
     out = {}
     for scale in scales:
         t = build_tables(list(range(5, 16)), setting, seeds, workers, progress=None,
-                         roughness_scale=scale)
+                         roughness_scale=scale, average="none")
         out[scale] = [float(np.nanmean(np.abs(list(differences(n, t[n]).values())[-1])))
                       for n in range(5, 16)]
     return out
@@ -151,36 +156,61 @@ def setting_shift_markdown(tables: dict, other: dict, setting: str, other_settin
 
 def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None,
                  figures: bool = True, band_seeds: int = 20, sensitivity: bool = True,
-                 compare_setting: str | None = "converged") -> Path:
-    """Tables (mean over ``seeds`` realizations, the paper's five), the validation band over
-    ``band_seeds`` realizations, figures, and report.md."""
-    from .validation import validation_markdown
+                 compare_setting: str | None = "converged", average: str = PAPER_AVERAGE,
+                 readings: bool = True) -> Path:
+    """Tables (mean over ``seeds`` realizations of the table value, the paper's five), the
+    validation band over ``band_seeds`` realizations, figures, and report.md. Road tables under
+    the reading ``average``; with ``readings``, the other two readings of the paper's road
+    averaging computed the same way and shown beside it."""
+    from .validation import readings_markdown, validation_markdown
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     numbers = list(range(1, 16))
-    tables = build_tables(numbers, setting, max(seeds, band_seeds), workers, progress=None,
-                          mean_seeds=seeds)
+    n_band = max(seeds, band_seeds)
+    tables = build_tables(numbers, setting, n_band, workers, progress=None, mean_seeds=seeds,
+                          average=average)
     t_tables = time.perf_counter() - t0
+    other_readings, t_readings = {}, {}
+    if readings:
+        for r in READINGS:
+            if r != average:
+                t1 = time.perf_counter()
+                other_readings[r] = build_tables(list(range(5, 16)), setting, n_band, workers,
+                                                 progress=None, mean_seeds=seeds, average=r)
+                t_readings[r] = time.perf_counter() - t1
     sens = sensitivity_study(setting, seeds, workers) if sensitivity else None
     other = None
     if compare_setting and compare_setting != setting:
-        other = build_tables(numbers, compare_setting, seeds, workers, progress=None, mean_seeds=seeds)
+        other = build_tables(numbers, compare_setting, seeds, workers, progress=None, mean_seeds=seeds,
+                             average=average)
     plt = _plt() if figures else None
     figs = []
     if plt is not None:
         figs += history_figures(out, setting, plt)
         figs += profile_figures(out, plt)
         figs += impact_figures(out, tables, plt)
+    cost = f"Tables 1-15 under `{average}` computed in {t_tables:.1f} s"
+    cost += "".join(f", the reading `{r}` in {t:.1f} s" for r, t in t_readings.items())
     md = ["# The paper's studies recomputed",
           "",
           f"Wang, Shahawy & Huang (1993), Tables 1-15, with the H20-44 / HS20-44 and road FMUs of this "
           f"project. Integration setting `{setting}`: {SETTINGS[setting]} (communication step dt, truck "
-          f"RK4 step solverStep). Road cases: mean of {seeds} road realizations (seeds 1-{seeds}), "
-          f"spread over {max(seeds, band_seeds)}; "
+          f"RK4 step solverStep). Road tables under the reading `{average}` of the paper's five "
+          f"simulations (docs/paper-readings.md): value = mean of {seeds} realizations of the table "
+          f"value (seeds 1-{seeds}), spread over {n_band}; "
           "impact = (max / static - 1) x 100 % per axle, larger wheel line. Step-bump runs end 1 s "
           "after the last axle has left the bump; road runs are the paper's 800 ft.",
           "",
-          f"Computed in {t_tables:.1f} s on {platform.machine()} ({platform.system()}).",
+          f"{cost}, with {workers or 'all'} worker processes on {platform.machine()} "
+          f"({platform.system()}).",
+          "",
+          "## What the paper's road classes are worth", "",
+          "Under the reading `profile` the trucks drove the mean of five roads, which has a fifth of "
+          "the class's PSD: the paper's very good, good, average and poor roads have A = 1, 4, 16 and "
+          "51 x 10^-6 m^3/cycle (ISO 8608 A, A, B, C), so its \"average\" road is physically a little "
+          "smoother than one good road (A = 20e-6) and its \"poor\" road lies between one good and one "
+          "average road. Users' studies (`--average none`, the default outside the paper's tables) "
+          "drive one road of the class.",
           "",
           "## Agreement with the paper (impact points, ours minus paper)", "",
           "| table | column | mean abs diff | max abs diff | cells |", "|---|---|---|---|---|"]
@@ -189,7 +219,9 @@ def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None
             ok = ~np.isnan(d)
             md.append(f"| {n} | {c} | {np.mean(np.abs(d[ok])):.2f} | {np.max(np.abs(d[ok])):.2f} | {ok.sum()} |")
     md.append("")
-    md += validation_markdown(tables, seeds, max(seeds, band_seeds), sens)
+    if other_readings:
+        md += readings_markdown({average: tables, **other_readings}, seeds, n_band)
+    md += validation_markdown(tables, seeds, n_band, sens, reading=average)
     if other is not None:
         md += setting_shift_markdown(tables, other, setting, compare_setting)
     if figures and plt is None:
@@ -199,12 +231,14 @@ def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None
                                         if f in fig_md] + [""]
     md += ["## Road profiles", ""] + [fig_md[f"fig{k}"] for k in range(14, 18) if f"fig{k}" in fig_md] + [""]
     md += [fig_md[f"fig{k}"] for k in range(18, 22) if f"fig{k}" in fig_md] + [""]
-    md += ["## Tables", ""]
+    md += ["## Tables", "", f"Road tables: ours under `{average}`, with the other readings' values in "
+           "the last columns.", ""]
     for n in numbers:
-        md.append(format_table(n, tables[n], "markdown"))
+        beside = {r: t[n] for r, t in other_readings.items() if n in t}
+        md.append(format_table(n, tables[n], "markdown", beside))
         if n in IMPACT_FIGURES and f"fig{IMPACT_FIGURES[n]}" in fig_md:
             md += [fig_md[f"fig{IMPACT_FIGURES[n]}"], ""]
-        (out / f"table{n:02d}.csv").write_text(format_table(n, tables[n], "csv"))
+        (out / f"table{n:02d}.csv").write_text(format_table(n, tables[n], "csv", beside))
     md += [fig_md[f] for f in ("fig32", "fig33") if f in fig_md]
     (out / "report.md").write_text("\n".join(md) + "\n")
     return out / "report.md"

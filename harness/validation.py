@@ -1,18 +1,85 @@
 """Validation against the paper's road tables (5-15), which take no part in any fit.
 
-Per table: the mean absolute difference in impact points and the share of cells where the
-paper's value lies inside this model's 5-95 % band over the road realizations. And whether
-the paper's conclusions (p. 1066-1067) hold in this model, checked the same way on the
-paper's own values.
+Per table: the mean absolute difference in impact points, the median ratio model / paper of
+the impacts, and the share of cells where the paper's value lies inside this model's 5-95 %
+band over the realizations of the table value; the same per road class; for each reading
+of the paper's road averaging (docs/paper-readings.md). And whether the paper's conclusions
+(p. 1066-1067) hold in this model, checked the same way on the paper's own values.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from .cases import ROAD_CLASSES
-from .paper import TABLES, Row, differences
+from .paper import PAPER_AVERAGE, TABLES, Row, differences, impact_columns
 
 ROAD_TABLES = list(range(5, 15))
+READING_WORDS = {
+    "profile": "one run on the mean of five roads (the paper's reading)",
+    "response": "the maximum of the mean force history of five runs",
+    "none": "one road per run, mean of the per-run maxima (the physical default)",
+}
+
+
+def _impact_column(n: int) -> str:
+    """The column a road table is judged on (Table 15: the tire column)."""
+    return impact_columns(TABLES[n])[-1]
+
+
+def cells(n: int, rows: list[Row], col: str | None = None, road: str | None = None):
+    """(ours, paper, inside the band) arrays of a table's cells where the paper has a value."""
+    col = col or _impact_column(n)
+    ours, paper, inside = [], [], []
+    for r in rows:
+        p = r.paper.get(col, np.nan)
+        if np.isnan(p) or (road is not None and r.key.get("road") != road):
+            continue
+        ours.append(r.ours[col])
+        paper.append(p)
+        band = r.spread.get(col)
+        inside.append(bool(band is not None and band[3] <= p <= band[4]))
+    return np.array(ours), np.array(paper), np.array(inside, bool)
+
+
+def summary(ours: np.ndarray, paper: np.ndarray, inside: np.ndarray) -> dict:
+    """mean |diff|, mean signed diff, median ratio ours / paper, share inside the band."""
+    if len(ours) == 0:
+        return {"mean_abs": np.nan, "mean": np.nan, "median_ratio": np.nan, "in_band": np.nan,
+                "cells": 0}
+    pos = paper > 0
+    return {"mean_abs": float(np.mean(np.abs(ours - paper))), "mean": float(np.mean(ours - paper)),
+            "median_ratio": float(np.median(ours[pos] / paper[pos])) if pos.any() else np.nan,
+            "in_band": float(np.mean(inside)), "cells": int(len(ours))}
+
+
+def road_agreement(tables: dict) -> dict:
+    """{table: summary} for Tables 5-15 and {"5-14": summary} over all cells of 5-14."""
+    out, pooled = {}, [[], [], []]
+    for n in range(5, 16):
+        if n not in tables:
+            continue
+        c = cells(n, tables[n])
+        out[n] = summary(*c)
+        if n in ROAD_TABLES:
+            for acc, a in zip(pooled, c):
+                acc.append(a)
+    if pooled[0]:
+        out["5-14"] = summary(*(np.concatenate(a) for a in pooled))
+    return out
+
+
+def class_agreement(tables: dict) -> dict:
+    """{road class: summary} over Tables 5-14, and {(table, class): summary}."""
+    out = {}
+    for cls in ROAD_CLASSES:
+        pooled = [[], [], []]
+        for n in ROAD_TABLES:
+            c = cells(n, tables[n], road=cls)
+            out[(n, cls)] = summary(*c)
+            for acc, a in zip(pooled, c):
+                acc.append(a)
+        out[cls] = summary(*(np.concatenate(a) for a in pooled))
+    return out
 
 
 def agreement(n: int, rows: list[Row]) -> dict:
@@ -94,10 +161,57 @@ def conclusions(tables: dict, source: str = "ours") -> dict:
     return out
 
 
-def validation_markdown(tables: dict, mean_seeds: int, band_seeds: int, sensitivity: dict | None = None) -> list[str]:
-    md = ["## Validation: Tables 5-15 (not used in any fit)", "",
-          f"Our value is the mean over road seeds 1-{mean_seeds} (the paper averaged five "
-          f"simulations); the band is the 5-95 % range over seeds 1-{band_seeds}.", "",
+def _f(x, fmt="{:.2f}"):
+    return "" if x is None or (isinstance(x, float) and np.isnan(x)) else fmt.format(x)
+
+
+def readings_markdown(readings: dict, mean_seeds: int, band_seeds: int) -> list[str]:
+    """The three readings of the paper's road averaging side by side, per table and per class."""
+    names = list(readings)
+    agree = {r: road_agreement(readings[r]) for r in names}
+    by_class = {r: class_agreement(readings[r]) for r in names}
+    md = ["## The paper's road studies: three readings side by side", "",
+          "How the paper's five simulations enter its road tables is not said; docs/paper-readings.md "
+          f"argues, from the text, for `{PAPER_AVERAGE}`. Each reading's value is the mean of "
+          f"{mean_seeds} realizations of the table value (seeds 1-{mean_seeds}), its band the 5-95 % "
+          f"range over {band_seeds}; under an averaged reading one realization is one average of five.",
+          ""]
+    md += [f"- `{r}`: {READING_WORDS[r]}" for r in names] + [""]
+    md += ["Per table (impact points; Table 15: tire column). mean |d|: mean absolute difference "
+           "from the paper; ratio: median of model / paper; band: share of cells whose paper value lies "
+           "inside the model's 5-95 % band.", "",
+           "| table | " + " | ".join(f"`{r}` mean abs diff | `{r}` median ratio | `{r}` in band"
+                                    for r in names) + " |",
+           "|---|" + "---|---|---|" * len(names)]
+    for n in list(range(5, 16)) + ["5-14"]:
+        cols = []
+        for r in names:
+            a = agree[r].get(n)
+            cols += [_f(a["mean_abs"]), _f(a["median_ratio"]), _f(a["in_band"] * 100, "{:.0f} %")] if a \
+                else ["", "", ""]
+        label = "**5-14, all cells**" if n == "5-14" else str(n)
+        md.append(f"| {label} | " + " | ".join(cols) + " |")
+    md += ["", "Per road class over Tables 5-14:", "",
+           "| road class | " + " | ".join(f"`{r}` mean abs diff | `{r}` median ratio" for r in names) + " |",
+           "|---|" + "---|---|" * len(names)]
+    for cls in ROAD_CLASSES:
+        md.append(f"| {cls} | " + " | ".join(f"{_f(by_class[r][cls]['mean_abs'])} | "
+                                             f"{_f(by_class[r][cls]['median_ratio'])}" for r in names) + " |")
+    main = by_class[names[0]]
+    worst = sorted(((n, c) for n in ROAD_TABLES for c in ROAD_CLASSES),
+                   key=lambda k: -main[k]["mean_abs"])[:5]
+    md += ["", f"Furthest off under `{names[0]}` (table, class: mean abs diff, mean signed diff): " +
+           "; ".join(f"T{n} {c}: {main[(n, c)]['mean_abs']:.1f}, {main[(n, c)]['mean']:+.1f}"
+                     for n, c in worst) + ".", ""]
+    return md
+
+
+def validation_markdown(tables: dict, mean_seeds: int, band_seeds: int, sensitivity: dict | None = None,
+                        reading: str = PAPER_AVERAGE) -> list[str]:
+    md = [f"## Validation: Tables 5-15 (not used in any fit), reading `{reading}`", "",
+          f"Our value is the mean over seeds 1-{mean_seeds} of the table value under the reading "
+          f"`{reading}` ({READING_WORDS[reading]}); the band is the 5-95 % range over seeds "
+          f"1-{band_seeds}.", "",
           "| table | column | mean abs diff | max abs diff | paper inside our 5-95 % band |",
           "|---|---|---|---|---|"]
     for n in range(5, 16):
@@ -110,17 +224,19 @@ def validation_markdown(tables: dict, mean_seeds: int, band_seeds: int, sensitiv
         md.append(f"| {k} | {'holds' if paper[k][0] else 'does not hold'} ({paper[k][1]}) | "
                   f"{'holds' if ours[k][0] else 'does not hold'} ({ours[k][1]}) |")
     if sensitivity:
-        md += ["", "### Sensitivity to the road roughness (a diagnosis, not a fit)", "",
-               "The road tables come out higher than the paper's. The same runs with the PSD scaled "
-               "down (the defaults keep the paper's stated A):", "",
+        md += ["", "### Sensitivity to the road roughness (one road, the PSD scaled)", "",
+               "The same runs with one road per run (`none`) and the PSD scaled down:", "",
                "| PSD scale | " + " | ".join(f"T{n}" for n in range(5, 16)) + " |",
                "|---|" + "---|" * 11]
         for scale, diffs in sensitivity.items():
             md.append(f"| {scale:g} | " + " | ".join(f"{d:.1f}" for d in diffs) + " |")
-        md += ["", "Mean absolute difference (impact points; Table 15: tire column). A PSD scaled by 1/5 is "
-               "what driving on the average of five independent profiles gives, and the paper's Figs. "
-               "14-17 show such averages; the paper does not say which profile its trucks drove on."]
+        md += ["", "Mean absolute difference (impact points; Table 15: tire column). One road with the "
+               "PSD scaled by 1/5 is, in distribution, the averaged-profile reading `profile` (the mean "
+               "of five independent Gaussian roads is a Gaussian road with a fifth of the PSD): the "
+               "row 0.2 and the `profile` reading drive roads of the same law and differ only in "
+               "which realizations were drawn."]
     return md + [""]
 
 
-__all__ = ["agreement", "conclusions", "validation_markdown", "TABLES"]
+__all__ = ["agreement", "conclusions", "validation_markdown", "readings_markdown", "road_agreement",
+           "class_agreement", "cells", "summary", "TABLES", "READING_WORDS"]
