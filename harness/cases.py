@@ -153,7 +153,7 @@ def road_case(truck: str, speed: float, road_class: str, seed: int, setting: str
     return case
 
 
-def _run_once(case: Case, outputs: list[str] | None = None):
+def _run_once(case: Case, outputs: list[str] | None = None, engine: str | None = None):
     """(master.Result, number of wheels) of one run of the truck FMU on the road FMU."""
     road = FMUInstance(fmu_path("RoadProfile"), "road", case.road_params)
     try:
@@ -163,7 +163,7 @@ def _run_once(case: Case, outputs: list[str] | None = None):
             nw = wheel_count(truck)
             speed = Speed(tuple(zip(*case.speed_table))) if case.speed_table else Speed(case.speed)
             res = run(case.truck, road, speed, case.t_end, case.dt,
-                      outputs=outputs, truck_instance=truck, rate=case.road_rate)
+                      outputs=outputs, truck_instance=truck, rate=case.road_rate, engine=engine)
     finally:
         road.terminate()
     return res, nw
@@ -180,20 +180,25 @@ def realization_cases(case: Case) -> list[Case]:
         for r in range(case.response_runs)]
 
 
-def _run_response_average(case: Case, outputs: list[str] | None = None):
+def mean_history(runs):
+    """(mean master.Result, number of wheels) of (Result, number of wheels) pairs of runs
+    recorded on the same time grid: the force history ``average="response"`` takes the maxima of."""
+    total, count, nw = None, 0, 0
+    for res, nw in runs:
+        if total is None:
+            total = dataclasses.replace(res, data=res.data.copy())
+        else:
+            total.data += res.data
+        count += 1
+    total.data /= count
+    return total, nw
+
+
+def _run_response_average(case: Case, outputs: list[str] | None = None, engine: str | None = None):
     """The mean force history of the runs on realizations 0 .. N-1 of the case's road."""
     if case.road_params.get("kind") != "psd":
         raise ValueError("average='response' needs a psd road (it averages over its seeds)")
-    total, nw = None, 0
-    for sub in realization_cases(case):
-        res, nw = _run_once(sub, outputs)
-        if total is None:
-            total = res
-            total.data = total.data.copy()
-        else:
-            total.data += res.data
-    total.data /= case.response_runs
-    return total, nw
+    return mean_history(_run_once(sub, outputs, engine) for sub in realization_cases(case))
 
 
 def reduce_forces(case: Case, res, nw: int, keep_history: bool = False) -> CaseResult:
@@ -209,13 +214,15 @@ def reduce_forces(case: Case, res, nw: int, keep_history: bool = False) -> CaseR
                       res if keep_history else None)
 
 
-def run_case(case: Case, keep_history: bool = False, outputs: list[str] | None = None) -> CaseResult:
+def run_case(case: Case, keep_history: bool = False, outputs: list[str] | None = None,
+             engine: str | None = None) -> CaseResult:
     """Run a case with the truck FMU and the road FMU (a ``response``-averaged case: its
-    runs, and the maxima of the mean force history)."""
+    runs, and the maxima of the mean force history). ``engine``: master.run's ("fast", the
+    compiled loop, by default; "python")."""
     if case.response_runs > 1:
-        res, nw = _run_response_average(case, outputs)
+        res, nw = _run_response_average(case, outputs, engine)
     else:
-        res, nw = _run_once(case, outputs)
+        res, nw = _run_once(case, outputs, engine)
     return reduce_forces(case, res, nw, keep_history)
 
 
@@ -225,4 +232,4 @@ def speed_mph(case: Case) -> float:
 
 __all__ = ["Case", "CaseResult", "make_case", "bump_case", "road_case", "run_case", "SETTINGS",
            "MPH", "FT", "INCH", "KIP", "ROAD_CLASSES", "QUANTITIES", "AVERAGES",
-           "PAPER_REALIZATIONS", "realization_cases", "reduce_forces"]
+           "PAPER_REALIZATIONS", "realization_cases", "reduce_forces", "mean_history"]

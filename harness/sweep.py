@@ -42,7 +42,8 @@ import numpy as np
 
 from . import TRUCKS
 from .batch import Progress, default_workers
-from .cases import (FT, MPH, QUANTITIES, ROAD_CLASSES, SETTINGS, Case, CaseResult, bump_case, make_case,
+from .cases import (AVERAGES, FT, MPH, PAPER_REALIZATIONS, QUANTITIES, ROAD_CLASSES, SETTINGS, Case,
+                    CaseResult, bump_case, make_case, mean_history, realization_cases, reduce_forces,
                     road_case)
 from .fmu import FMUError, FMUInstance, load
 from .master import Speed, run, wheel_count
@@ -58,7 +59,7 @@ ROAD_KINDS = ("psd", "bump", "flat")
 ISO_CLASSES = tuple("ABCDEFGH")
 SPEC_KEYS = {"name", "trucks", "roads", "seeds", "speeds_mph", "speeds_ms", "damping", "length", "dt",
              "solver_step", "setting", "params", "scatter", "samples", "scatter_seed"}
-ROAD_KEYS = {"kind", "classes", "method", "height", "set"}
+ROAD_KEYS = {"kind", "classes", "method", "height", "set", "average", "realizations"}
 ROAD_SET_BY_SWEEP = {"kind", "roadClass", "seed", "method"}
 DERIVED = {"dampingRatio": "damping", "solverStep": "solver_step", "startPosition": None}
 
@@ -201,6 +202,16 @@ def normalize(spec: dict, fmu_dir: Path | None = None) -> dict:
             road["method"] = r.get("method", "filter")
             if road["method"] not in ("filter", "harmonic"):
                 raise ValueError(f"roads[{k}].method: filter or harmonic, got {road['method']!r}")
+            road["average"] = r.get("average", "none")
+            if road["average"] not in AVERAGES:
+                raise ValueError(f"roads[{k}].average: one of {', '.join(AVERAGES)}, got {road['average']!r}")
+            if road["average"] != "none":
+                n = r.get("realizations", PAPER_REALIZATIONS)
+                if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                    raise ValueError(f"roads[{k}].realizations: an integer >= 1, got {n!r}")
+                road["realizations"] = n
+            elif "realizations" in r:
+                raise ValueError(f"roads[{k}].realizations: only with average = profile or response")
         elif r["kind"] == "bump" and r.get("height") is not None:
             road["height"] = _number(f"roads[{k}].height", r["height"])
         out["roads"].append(road)
@@ -352,6 +363,8 @@ def expand(spec: dict, fmu_dir: Path | None = None) -> list[Run]:
                                       "sample": k if sampled is not None else None}
                             group = {k2: labels[k2] for k2 in ("truck", "road_kind", "road_class", "speed",
                                                                "damping", "length", "dt", "solver_step")}
+                            if road.get("average", "none") != "none":  # older stores: no key
+                                group["average"] = f"{road['average']} of {road['realizations']}"
                             group["grid"] = grid
                             labels.update(sweep=spec["name"], grid=json.dumps(grid, sort_keys=True),
                                           scatter=json.dumps(sampled or {}, sort_keys=True),
@@ -391,7 +404,12 @@ def _case(spec, truck, road, road_class, seed, speed, truck_p, road_p, cache) ->
         cache[key] = _placed(lambda p: road_case(truck, 1.0, "good", 0, setting, p, road["method"]), truck_p)
     base = cache[key]
     road_params = {**base.road_params, "roadClass": road_class, "seed": int(seed), **road_p}
-    return make_case(truck, speed, road_params, base.truck_params, t_end, dt, base.start_position)
+    if road.get("average") == "profile":
+        road_params["realizations"] = road["realizations"]
+    case = make_case(truck, speed, road_params, base.truck_params, t_end, dt, base.start_position)
+    if road.get("average") == "response":
+        case = dataclasses.replace(case, response_runs=road["realizations"])
+    return case
 
 
 def _placed(make, truck_p: dict) -> Case:
@@ -412,7 +430,8 @@ class Runner:
     runs; the numbers are those of :func:`harness.cases.run_case` to the bit (tested), about
     2 ms a run faster (two instantiations saved; tools/sweep_benchmark.py)."""
 
-    FIELDS = {"truck", "speed", "road", "params", "t_end", "dt", "start_position", "road_rate"}
+    FIELDS = {"truck", "speed", "road", "params", "t_end", "dt", "start_position", "road_rate",
+              "response_runs"}
 
     def __init__(self, fmu_dir: str | Path):
         self.fmu_dir = Path(fmu_dir)
@@ -435,26 +454,24 @@ class Runner:
             inst.terminate()
         self.instances.clear()
 
-    def run(self, case: Case) -> CaseResult:
-        extra = [f.name for f in dataclasses.fields(case)
-                 if f.name not in self.FIELDS and getattr(case, f.name) != f.default]
-        if extra:
-            raise ValueError(f"the sweep runner does not know the case field(s) {', '.join(extra)}")
+    def _history(self, case: Case):
         self.messages.clear()
         road = self.instance(ROAD, case.road_params)
         road.initialize()
         truck = self.instance(case.truck, {**case.truck_params, "startPosition": case.start_position})
         res = run(case.truck, road, Speed(case.speed), case.t_end, case.dt, truck_instance=truck,
                   rate=case.road_rate)
-        nw = wheel_count(truck)
-        wmax, wstat = {}, {}
-        for q in QUANTITIES:
-            names = [f"wheel[{i}].{q}Force" for i in range(1, nw + 1)]
-            wmax[q] = np.abs(res.data[:, [res.names.index(n) for n in names]]).max(axis=0)
-            wstat[q] = np.array([res.static[n] for n in names])
-        per_axle = {q: wmax[q].reshape(-1, 2).max(axis=1) for q in QUANTITIES}   # larger wheel line
-        per_axle_static = {q: wstat[q].reshape(-1, 2).max(axis=1) for q in QUANTITIES}
-        return CaseResult(case, wmax, wstat, per_axle, per_axle_static)
+        return res, wheel_count(truck)
+
+    def run(self, case: Case) -> CaseResult:
+        extra = [f.name for f in dataclasses.fields(case)
+                 if f.name not in self.FIELDS and getattr(case, f.name) != f.default]
+        if extra:
+            raise ValueError(f"the sweep runner does not know the case field(s) {', '.join(extra)}")
+        if case.response_runs == 1:
+            return reduce_forces(case, *self._history(case))
+        # average = response: the mean force history, as run_case
+        return reduce_forces(case, *mean_history(self._history(sub) for sub in realization_cases(case)))
 
 
 _local = threading.local()
@@ -906,7 +923,10 @@ def spec_from_args(a) -> dict:
                 spec.pop("speeds_mph", None), spec.pop("speeds_ms", None)
             spec[key] = value
     if a.road_class or a.bump or a.flat:
-        spec["roads"] = ([{"kind": "psd", "classes": a.road_class, "method": a.method}] if a.road_class else []) + \
+        psd = {"kind": "psd", "classes": a.road_class, "method": a.method}
+        if a.average != "none":
+            psd.update(average=a.average, realizations=a.realizations)
+        spec["roads"] = ([psd] if a.road_class else []) + \
             ([{"kind": "bump"}] if a.bump else []) + ([{"kind": "flat"}] if a.flat else [])
     for item in a.set or []:
         name, sep, values = item.partition("=")
@@ -985,6 +1005,11 @@ def add_subcommands(sub) -> None:
     g.add_argument("--truck", type=_list(str, "--truck"), help="H20_44,HS20_44")
     g.add_argument("--road-class", type=_list(str, "--road-class"), help="psd road classes, e.g. good,poor")
     g.add_argument("--method", choices=("filter", "harmonic"), default="filter")
+    g.add_argument("--average", choices=AVERAGES, default="none",
+                   help="psd road averaging with --road-class: none | profile | response "
+                        "(docs/paper-readings.md)")
+    g.add_argument("--realizations", type=int, default=PAPER_REALIZATIONS,
+                   help="roads averaged by --average profile | response")
     g.add_argument("--bump", action="store_true", help="add the paper's step bump")
     g.add_argument("--flat", action="store_true", help="add a flat road")
     g.add_argument("--seeds", dest="seed_range", help="'1-25' or '1,2,5'")

@@ -64,6 +64,39 @@ def test_road_table_is_produced_with_spread(fmus):
         assert r.spread["impact_pct"][0] >= 0 and r.ours["impact_pct"] > 0
 
 
+def test_the_three_readings_of_the_road_averaging(fmus):
+    """profile: the run on the road FMU's mean of N roads equals a run on that mean profile
+    given as a table; response: the maxima are those of the mean of the N runs' histories;
+    the readings of one seed drive the same roads (realization 0 is the seed's own road)."""
+    import dataclasses
+    from harness.cases import make_case, realization_cases
+    base = dict(truck="H20_44", speed=50 * MPH, road_class="poor", seed=4, realizations=3)
+    prof = dataclasses.replace(road_case(**{**base, "average": "profile"}), t_end=2.0)
+    resp = dataclasses.replace(road_case(**{**base, "average": "response"}), t_end=2.0)
+    one = dataclasses.replace(road_case(**{k: v for k, v in base.items() if k != "realizations"}),
+                              t_end=2.0)
+    assert dict(prof.road)["realizations"] == 3 and resp.response_runs == 3
+    subs = realization_cases(resp)
+    assert subs[0] == one
+    runs = [run_case(c, keep_history=True) for c in subs]
+    r = run_case(resp, keep_history=True)
+    for i in range(1, 5):
+        mean = np.mean([x.history[f"wheel[{i}].tireForce"] for x in runs], axis=0)
+        np.testing.assert_allclose(r.history[f"wheel[{i}].tireForce"], mean, rtol=0, atol=1e-9)
+        assert r.wheel_max["tire"][i - 1] == np.max(np.abs(mean))
+    mean_road = roadgen.make_profile("psd", preset="poor", seed=4, realizations=3)
+    table = make_case("H20_44", prof.speed, {"kind": "table", "file": ""}, prof.truck_params,
+                      prof.t_end, prof.dt, prof.start_position)
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        mean_road.save(Path(d) / "mean.csv")
+        table = dataclasses.replace(table, road=(("file", str(Path(d) / "mean.csv")), ("kind", "table")))
+        a, b = run_case(prof), run_case(table)
+    np.testing.assert_allclose(a.wheel_max["tire"], b.wheel_max["tire"], rtol=1e-9)
+    with pytest.raises(ValueError, match="average must be one of"):
+        road_case(**{**base, "average": "mean"})
+
+
 def test_batches_give_identical_numbers_with_1_and_2_workers(fmus):
     cases = [road_case("HS20_44", v * MPH, cls, seed) for v in (35, 65)
              for cls in ("good", "poor") for seed in (1, 2)] + [bump_case("H20_44", 30 * MPH, 0.0)]

@@ -114,6 +114,10 @@ def test_example_sweep_files_load(fmus):
     ({"params": {"dampingRatio": [0.1]}}, "sweep key 'damping'"),
     ({"scatter": {"axle[1].mass": {"dist": "uniform"}}}, "uniform takes"),
     ({"trucks": ["H20"]}, "trucks"),
+    ({"roads": [{"kind": "psd", "classes": ["good"], "average": "mean"}]}, "average"),
+    ({"roads": [{"kind": "psd", "classes": ["good"], "realizations": 5}]}, "only with average"),
+    ({"roads": [{"kind": "psd", "classes": ["good"], "average": "response", "realizations": 0}]},
+     "realizations"),
 ])
 def test_a_bad_spec_is_refused_with_its_reason(fmus, change, message):
     with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
@@ -140,6 +144,24 @@ def test_reused_instances_give_run_case_numbers_to_the_bit(fmus):
             assert np.array_equal(a.wheel_max[q], b.wheel_max[q])
             assert np.array_equal(a.axle_max[q], b.axle_max[q])
             assert np.array_equal(a.axle_static[q], b.axle_static[q])
+
+
+def test_averaged_roads_in_a_sweep_run_as_run_case(fmus):
+    """average = profile | response in a sweep: the cases of road_case, and the runner's
+    numbers are run_case's to the bit; the readings are separate summary groups."""
+    spec = normalize({"trucks": ["H20_44"], "seeds": "1", "speeds_mph": [50.0], "length": 30.0,
+                      "roads": [{"kind": "psd", "classes": ["poor"], "average": a, "realizations": 3}
+                                for a in ("profile", "response")]})
+    runs = expand(spec)
+    assert [dict(r.case.road).get("realizations") for r in runs] == [3, None]
+    assert [r.case.response_runs for r in runs] == [1, 3]
+    assert len({r.labels["group_key"] for r in runs}) == 2
+    runner = Runner(fmus["H20_44"].parent)
+    for r in runs:
+        a, b = run_case(r.case), runner.run(r.case)
+        for q in ("tire", "suspension"):
+            assert np.array_equal(a.axle_max[q], b.axle_max[q])
+    runner.drop()
 
 
 # ---- running ----------------------------------------------------------------------------------
