@@ -5,6 +5,8 @@ lift where the road demands it, bounded and decaying energy) or a clear error na
 cause, never a NaN output (docs/reliability.md)."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -199,12 +201,45 @@ def test_starting_over_a_half_metre_drop_is_a_clear_error(fmus, model):
 
 
 @pytest.mark.parametrize("model", TRUCKS)
-def test_a_far_too_large_solver_step_fails_clearly(fmus, model):
-    """solverStep 0.05 s is beyond RK4's stability for the stiff pre-slide friction element:
-    the step fails with a message saying what to change, and no output is ever NaN."""
-    names, nw, _ = outputs(model)
+@pytest.mark.parametrize("params", [{"solverStep": 0.05}, {"solverStep": 0.0005, "dampingRatio": 1e6}])
+def test_a_solver_step_outside_rk4_stability_is_refused_at_initialization(fmus, model, params):
+    """solverStep 0.05 s is beyond RK4's stability for the stiff pre-slide friction element;
+    dampingRatio 1e6 makes a mode so fast that 0.5 ms is too. Initialization refuses, naming
+    the largest stable step (before: tire forces of 1e58 N, or 1e153 N on the first step,
+    with fmi2OK)."""
+    with pytest.raises(FMUError, match=r"solverStep = [0-9.e-]+ s: .*outside RK4's stability "
+                       r"region.*stable for steps up to ([0-9.e-]+) s; reduce solverStep") as err:
+        run(model, lambda x: (np.zeros_like(x), np.zeros_like(x)), 10.0, 1.0, dt=0.01, params=params)
+    limit = float(re.search(r"up to ([0-9.e-]+) s", str(err.value)).group(1))
+    assert limit < params["solverStep"]
+    # the limit named is a step that works, and the same step doubled is refused
+    stable = {**params, "solverStep": 0.999 * limit}
+    res = run(model, lambda x: (np.zeros_like(x), np.zeros_like(x)), 10.0, 0.02, dt=0.01, params=stable)
+    assert np.all(np.isfinite(res.data))
+    with pytest.raises(FMUError, match="outside RK4's stability region"):
+        run(model, lambda x: (np.zeros_like(x), np.zeros_like(x)), 10.0, 0.02, dt=0.01,
+            params={**params, "solverStep": 1.02 * limit})
 
-    def bump(x):
-        return np.where((x >= 3.0) & (x < 3.5), 0.02, 0.0), np.zeros_like(x)
-    with pytest.raises(FMUError, match=r"diverged.*reduce solverStep|not a finite number"):
-        run(model, bump, 10.0, 20.0, dt=0.05, outputs=names, params={"solverStep": 0.05})
+
+@pytest.mark.parametrize("model", TRUCKS)
+def test_the_paper_and_test_settings_are_inside_rk4_stability(fmus, model):
+    """The paper's setting (solverStep 5 ms, dampingRatio 0 and 0.1) with a margin of 1.5 on
+    the step, and the default 0.5 ms with dampingRatio up to 1 (critical damping)."""
+    for damping in (0.0, 0.1, 1.0):
+        for step in (5e-4, 7.5e-3):
+            with FMUInstance(fmus[model], params={"dampingRatio": damping, "solverStep": step}) as inst:
+                inst.initialize()
+
+
+@pytest.mark.parametrize("model", TRUCKS)
+def test_a_state_out_of_the_possible_range_is_reported_when_it_happens(fmus, model):
+    """A 20 m wall at x = 3 m: the front tire would be compressed by metres, which no truck
+    survives. The step the wheel reaches it fails at once, naming the wheel and the range,
+    instead of running on with absurd forces."""
+    def wall(x):
+        return np.where(x >= 3.0, 20.0, 0.0), np.zeros_like(x)
+    with pytest.raises(FMUError, match=r"left the physically possible range at t = ([0-9.]+) .*"
+                       r"wheel\[1\]: .*tire compression [0-9.]+ m") as err:
+        run(model, wall, 10.0, 2.0, dt=0.01)
+    t = float(re.search(r"at t = ([0-9.]+)", str(err.value)).group(1))
+    assert 0.3 - 0.02 < t <= 0.3 + 0.01   # wheel 1 reaches x = 3 m at 0.3 s (within a step)

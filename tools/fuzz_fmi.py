@@ -340,6 +340,7 @@ class Instance:
     def __init__(self, seq: "Sequence", slot: int):
         self.seq, self.slot = seq, slot
         self.c = None
+        self.uid = None          # which instantiation: the FMU states it makes die with it
         self.messages: list[tuple[int, str, str]] = []
         self.logger = LOGGER(self._log)
         self.cb = Callbacks(self.logger, ctypes.cast(libc.calloc, ALLOC),
@@ -366,7 +367,10 @@ class Sequence:
         self.stats, self.trace = stats, trace
         self.calls = 0
         self.insts: list[Instance] = []
-        self.handles: list[list] = []    # [c_void_p handle, states at save, time]
+        # [c_void_p handle, states at save, time, uid of the instance that owns it]: an
+        # instance frees its states with it (fmi2FreeInstance), so they are dropped then
+        self.handles: list[list] = []
+        self.instantiations = 0
         self.blobs: list[tuple] = []     # (bytes, states, time)
         self.arena = Arena()
         self.by_vr = {v.vr: v for v in fmu.vars}
@@ -577,6 +581,8 @@ class Sequence:
         if not why and not c:
             self.finding("bad_returns", "fmi2Instantiate with valid arguments returned NULL")
         inst.c = c
+        self.instantiations += 1
+        inst.uid = self.instantiations if c else None
         inst.states, inst.time = {"I"}, 0.0
         return c
 
@@ -593,6 +599,8 @@ class Sequence:
         if inst.c:
             self.call(inst, "fmi2FreeInstance", inst.c)
             inst.c = None
+            self.handles = [e for e in self.handles if e[3] != inst.uid]
+            inst.uid = None
 
     def op_free_instance(self, inst):
         if self.rng.random() < 0.5:
@@ -884,7 +892,7 @@ class Sequence:
         if self.handles and r.random() < 0.3:
             entry = r.choice(self.handles)          # into a state we own: updated in place
         else:
-            entry = [c_void_p(None), None, None]
+            entry = [c_void_p(None), None, None, inst.uid]
         null = r.random() < 0.03
         res = self.call(inst, "fmi2GetFMUstate", inst.c, None if null else ctypes.byref(entry[0]),
                         describe="NULL" if null else ("reuse" if entry in self.handles else "new"))
@@ -997,7 +1005,7 @@ class Sequence:
         if data == r.choice(self.blobs)[0]:
             kind = "intact"
         reuse = self.handles and r.random() < 0.2
-        entry = r.choice(self.handles) if reuse else [c_void_p(None), None, None]
+        entry = r.choice(self.handles) if reuse else [c_void_p(None), None, None, inst.uid]
         buf = self.arena.bytes(data)
         nullbuf = r.random() < 0.02
         res = self.call(inst, "fmi2DeSerializeFMUstate", inst.c, None if nullbuf else buf, len(data),
@@ -1012,6 +1020,7 @@ class Sequence:
                 entry[1], entry[2] = states, t
             else:
                 entry[1], entry[2] = set(ALL_STATES), None
+            entry[3] = inst.uid          # the new state is the deserializing instance's
             if not reuse:
                 self.handles.append(entry)
 
@@ -1048,25 +1057,26 @@ class Sequence:
         ins = [v for v in self.by_type["Real"] if v.causality == "input"]
         inputs = [self.real(v, 0.0) for v in ins]
         derivs = [r.gauss(0, 0.3) for _ in ins]
-        entry = [c_void_p(None), {"S"}, t0]
+        entry = [c_void_p(None), {"S"}, t0, inst.uid]
         if self.call(inst, "fmi2GetFMUstate", inst.c, ctypes.byref(entry[0]), describe="replay") != OK:
             return
         try:
             first = self.step_and_read(inst, inputs, derivs, h)
             self.arena.free()
             for _ in range(r.randint(1, 12)):  # the state stays private: nothing else touches it
-                if not inst.c:
+                if inst.uid != entry[3]:       # freed with its instance
                     return
                 getattr(self, "op_" + self.choose(inst))(inst)
                 self.arena.free()
-            if not inst.c or first is None:
+            if inst.uid != entry[3] or first is None:
                 return
             if self.call(inst, "fmi2SetFMUstate", inst.c, entry[0], describe="replay") != OK:
                 return
             inst.states, inst.time = {"S"}, t0
             again = self.step_and_read(inst, inputs, derivs, h)
         finally:
-            self.handles.append(entry)     # then free it with the others (cleanup)
+            if inst.uid == entry[3]:       # then free it with the others (cleanup)
+                self.handles.append(entry)
         if again is not None and again != first:
             outs = [v for v in self.by_type["Real"] if v.causality in ("output", "calculatedParameter")]
             k = next(k for k in range(len(first)) if first[k] != again[k])

@@ -10,6 +10,7 @@
  * whatever the number of modes.
  */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "slave.h"
@@ -209,3 +210,13 @@ fmi2Status model_update_outputs(Slave *s) {
 }
 
 void model_free_resources(Slave *s) { (void)s; }
+
+int model_check_state(const SlaveData *d, char *why, size_t whylen) {
+    for (int n = 0; n < MAX_MODES; n++) {
+        if (!isfinite(d->m.q[n]) || !isfinite(d->m.qd[n])) {
+            snprintf(why, whylen, "mode %d: q = %g, qd = %g is not finite", n + 1, d->m.q[n], d->m.qd[n]);
+            return 0;
+        }
+    }
+    return 1;
+}

@@ -109,3 +109,8 @@ void model_free_resources(Slave *s) {
     if (s->res.built) road_free(&s->res.profile);
     s->res.built = 0;
 }
+
+int model_check_state(const SlaveData *d, char *why, size_t whylen) {
+    (void)d, (void)why, (void)whylen; /* no model state: the profile is rebuilt from the parameters */
+    return 1;
+}

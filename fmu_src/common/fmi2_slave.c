@@ -109,29 +109,26 @@ static const VarInfo *lookup(Slave *s, fmi2ValueReference vr, VarType type, cons
     return v;
 }
 
-static int check_variable(Slave *s, const VarInfo *v) {
+/* What is wrong with the value of a parameter of the variable table (its check), or NULL. */
+static const char *check_problem(const VarInfo *v, const SlaveData *d, double *value) {
     double x;
-    if (v->type == T_REAL) x = s->d.r[v->index];
-    else if (v->type == T_INTEGER) x = s->d.i[v->index];
-    else return 1;
-    if (v->check == CHECK_NONE) return 1;
-    if (!isfinite(x)) {
-        LOG_ERROR(s, "parameter %s = %g is not a finite number", v->name, x);
-        return 0;
-    }
-    if (v->check == CHECK_POSITIVE && !(x > 0)) {
-        LOG_ERROR(s, "parameter %s = %g must be > 0", v->name, x);
-        return 0;
-    }
-    if (v->check == CHECK_NONNEGATIVE && !(x >= 0)) {
-        LOG_ERROR(s, "parameter %s = %g must be >= 0", v->name, x);
-        return 0;
-    }
-    if (v->check == CHECK_FRACTION && !(x > 0 && x < 1)) {
-        LOG_ERROR(s, "parameter %s = %g must lie strictly between 0 and 1", v->name, x);
-        return 0;
-    }
-    return 1;
+    if (v->type == T_REAL) x = d->r[v->index];
+    else if (v->type == T_INTEGER) x = d->i[v->index];
+    else return NULL;
+    *value = x;
+    if (v->check == CHECK_NONE) return NULL;
+    if (!isfinite(x)) return "is not a finite number";
+    if (v->check == CHECK_POSITIVE && !(x > 0)) return "must be > 0";
+    if (v->check == CHECK_NONNEGATIVE && !(x >= 0)) return "must be >= 0";
+    if (v->check == CHECK_FRACTION && !(x > 0 && x < 1)) return "must lie strictly between 0 and 1";
+    return NULL;
+}
+
+static int check_variable(Slave *s, const VarInfo *v) {
+    double x = 0;
+    const char *why = check_problem(v, &s->d, &x);
+    if (why) LOG_ERROR(s, "parameter %s = %g %s", v->name, x, why);
+    return why == NULL;
 }
 
 /* After a model call that wrote the outputs: every Real output and calculated parameter is a
@@ -215,9 +212,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     return s;
 }
 
+static void free_all_states(Slave *s);
+
 void fmi2FreeInstance(fmi2Component c) {
     Slave *s = c;
     if (!s) return;
+    free_all_states(s); /* those the master did not free: they belong to the instance */
     model_free_resources(s);
     for (int k = 0; k < N_STRING_ALLOC; k++) free(s->s[k]);
     free(s->name);
@@ -455,15 +455,40 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 /* ---- FMU states ---------------------------------------------------------------------- */
 
-typedef struct {
+/* Every state is on the list of the instance that made it, so that fmi2FreeInstance can free
+ * those the master leaves behind. */
+typedef struct Snapshot {
     SlaveData d;
     char *s[N_STRING_ALLOC];
+    Slave *owner;
+    struct Snapshot *prev, *next;
 } Snapshot;
+
+static void link_snapshot(Snapshot *p, Slave *owner) {
+    p->owner = owner;
+    p->prev = NULL;
+    p->next = owner->states;
+    if (p->next) p->next->prev = p;
+    owner->states = p;
+}
+
+static Snapshot *new_snapshot(Slave *owner) {
+    Snapshot *p = calloc(1, sizeof *p);
+    if (p) link_snapshot(p, owner);
+    return p;
+}
 
 static void free_snapshot(Snapshot *p) {
     if (!p) return;
+    if (p->prev) p->prev->next = p->next;
+    else if (p->owner) p->owner->states = p->next;
+    if (p->next) p->next->prev = p->prev;
     for (int k = 0; k < N_STRING_ALLOC; k++) free(p->s[k]);
     free(p);
+}
+
+static void free_all_states(Slave *s) {
+    while (s->states) free_snapshot(s->states);
 }
 
 static int copy_strings(char *dst[], char *const src[]) {
@@ -483,7 +508,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
         LOG_ERROR(s, "fmi2GetFMUstate: FMUstate is NULL");
         return fmi2Error;
     }
-    Snapshot *p = *FMUstate ? (Snapshot *)*FMUstate : calloc(1, sizeof *p);
+    Snapshot *p = *FMUstate ? (Snapshot *)*FMUstate : new_snapshot(s);
     if (!p || !copy_strings(p->s, s->s)) {
         LOG_ERROR(s, "fmi2GetFMUstate: out of memory");
         return fmi2Error;
@@ -607,6 +632,58 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     return fmi2OK;
 }
 
+/* Everything a deserialized state would restore, checked as if it came from an attacker: the
+ * checksum is a plain hash anybody can recompute, so it catches accidents only. */
+static int valid_snapshot(const Snapshot *p, char *why, size_t n) {
+    const SlaveData *d = &p->d;
+    int st = d->state;
+    if (st != ST_INSTANTIATED && st != ST_INITIALIZATION && st != ST_STEP_COMPLETE &&
+        st != ST_TERMINATED && st != ST_ERROR) {
+        snprintf(why, n, "state code %d is none of the FMU's states", st);
+        return 0;
+    }
+    if (!isfinite(d->time)) {
+        snprintf(why, n, "time %g is not a finite number", d->time);
+        return 0;
+    }
+    if ((d->initialized != 0 && d->initialized != 1) || (d->outputs_stale != 0 && d->outputs_stale != 1)) {
+        snprintf(why, n, "flags initialized = %d, outputs_stale = %d (0 or 1 expected)",
+                 d->initialized, d->outputs_stale);
+        return 0;
+    }
+    if ((st == ST_INSTANTIATED && d->initialized) ||
+        ((st == ST_STEP_COMPLETE || st == ST_TERMINATED) && !d->initialized)) {
+        snprintf(why, n, "initialized = %d in state code %d", d->initialized, st);
+        return 0;
+    }
+    /* an initialized state is checked in full, except one in the error state, which nothing
+     * but fmi2Reset, fmi2Get* (finite outputs only) and the state functions may follow */
+    int full = d->initialized && st != ST_ERROR;
+    for (int vr = 0; vr < N_VARS; vr++) {
+        const VarInfo *v = &MODEL_VARS[vr];
+        double x = 0;
+        const char *bad = NULL;
+        if (v->type == T_BOOLEAN && d->b[v->index] != 0 && d->b[v->index] != 1) {
+            snprintf(why, n, "Boolean %s = %d", v->name, d->b[v->index]);
+            return 0;
+        }
+        if (v->type == T_STRING && !p->s[v->index]) {
+            snprintf(why, n, "String %s is missing", v->name);
+            return 0;
+        }
+        if (!full) continue;
+        if (v->causality == C_PARAMETER) bad = check_problem(v, d, &x);
+        else if (v->type == T_REAL && (v->causality == C_OUTPUT || v->causality == C_CALCULATED) &&
+                 !isfinite(d->r[v->index]))
+            bad = "is not a finite number", x = d->r[v->index];
+        if (bad) {
+            snprintf(why, n, "%s = %g %s", v->name, x, bad);
+            return 0;
+        }
+    }
+    return !full || model_check_state(d, why, n);
+}
+
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
     Slave *s = c;
@@ -641,7 +718,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                   "is corrupt or truncated", size);
         return fmi2Error;
     }
-    Snapshot *p = calloc(1, sizeof *p);
+    Snapshot *p = calloc(1, sizeof *p); /* linked to the instance once accepted */
     if (!p) {
         LOG_ERROR(s, "fmi2DeSerializeFMUstate: out of memory");
         return fmi2Error;
@@ -660,10 +737,24 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         if (!p->s[k]) goto truncated;
         memcpy(p->s[k], in, len);
         p->s[k][len] = '\0';
+        if (strlen(p->s[k]) != len) {
+            free_snapshot(p);
+            LOG_ERROR(s, "fmi2DeSerializeFMUstate: String %d of the state holds a NUL byte within "
+                      "its %u bytes", k, len);
+            return fmi2Error;
+        }
         in += len;
     }
     if (in != end) goto truncated;
+    char why[400] = "";
+    if (!valid_snapshot(p, why, sizeof why)) {
+        free_snapshot(p);
+        LOG_ERROR(s, "fmi2DeSerializeFMUstate: the serialized state is not one this FMU can be "
+                  "in: %s", why);
+        return fmi2Error;
+    }
     if (*FMUstate) free_snapshot(*FMUstate);
+    link_snapshot(p, s);
     *FMUstate = p;
     return fmi2OK;
 truncated:
@@ -727,6 +818,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                   "number > 0", h, t);
         return fmi2Error;
     }
+    if (!isfinite(s->d.time + h) || s->d.time + h == s->d.time) {
+        LOG_ERROR(s, "fmi2DoStep: communication step size %g at t = %g: the time after the "
+                  "step, t + h, %s", h, t, isfinite(s->d.time + h) ? "does not advance in double "
+                  "precision" : "overflows");
+        return fmi2Error;
+    }
     double tol = 1e-9 * (fabs(s->d.time) > 1 ? fabs(s->d.time) : 1.0);
     if (fabs(t - s->d.time) > tol) {
         LOG_ERROR(s, "fmi2DoStep: current communication point %.17g does not match the FMU "
@@ -753,12 +850,19 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
 }
 
 /* The status functions: allowed state, a value pointer, and the one kind each provides
- * (-1: none); fmi2Discard for the others. Every refusal is logged. */
+ * (-1: none); fmi2Error for a kind FMI 2.0 does not define (fmi2DoStepStatus,
+ * fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated), fmi2Discard for a defined kind
+ * the function does not provide. Every refusal is logged. */
 static fmi2Status status_query(Slave *s, fmi2StatusKind kind, const void *value, int provided,
                                const char *fn) {
     if (!allowed(s, ST_STEP_COMPLETE | ST_TERMINATED | ST_ERROR, fn)) return fmi2Error;
     if (!value) {
         LOG_ERROR(s, "%s: value is NULL", fn);
+        return fmi2Error;
+    }
+    if ((int)kind < (int)fmi2DoStepStatus || (int)kind > (int)fmi2Terminated) {
+        LOG_ERROR(s, "%s: status kind %d is not an fmi2StatusKind of FMI 2.0 (0 fmi2DoStepStatus, "
+                  "1 fmi2PendingStatus, 2 fmi2LastSuccessfulTime, 3 fmi2Terminated)", fn, (int)kind);
         return fmi2Error;
     }
     if ((int)kind != provided) {

@@ -63,6 +63,7 @@ typedef struct {
     fmi2CallbackFunctions cb;
     int debug_logging;
     int resources_ready;          /* model_initialize built s->res */
+    struct Snapshot *states;      /* the FMU states this instance made (freed with it) */
 } Slave;
 
 /* logging (fmi2_slave.c); messages are formatted here, '%' is escaped for the logger */
@@ -87,5 +88,12 @@ fmi2Status model_update_outputs(Slave *s);
 
 /* Release what model_initialize allocated in s->res (may be called more than once). */
 void model_free_resources(Slave *s);
+
+/* A deserialized FMU state, initialized and not in the error state, is about to be accepted:
+ * its generic part (state code, time, flags, Booleans, Strings, finite outputs) has been
+ * checked. Check the model's part d->m as if it came from an attacker (the checksum catches
+ * accidents only): counts and indices against the model built from the parameters in d,
+ * finiteness, ranges. Return 0 after writing the reason into why. */
+int model_check_state(const SlaveData *d, char *why, size_t whylen);
 
 #endif

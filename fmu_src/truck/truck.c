@@ -127,9 +127,10 @@ fmi2Status model_do_step(Slave *s, double t, double h) {
     char err[400];
     int bad = veh_integrate(&m->v, m->y, z, dz, h, n_sub, err, sizeof err);
     if (bad) {
-        LOG_ERROR(s, "fmi2DoStep: the solution diverged at t = %.9g (substep %d of %d from t = %g): "
-                  "%s; reduce solverStep (now %g s) or check the road input", t + h * bad / n_sub,
-                  bad, n_sub, t, err, s->d.r[R_solverStep]);
+        LOG_ERROR(s, "fmi2DoStep: the state left the physically possible range at t = %.9g "
+                  "(substep %d of %d from t = %g): %s: the solution diverged (reduce solverStep, "
+                  "now %g s) or the road input is impossible", t + h * bad / n_sub, bad, n_sub, t,
+                  err, s->d.r[R_solverStep]);
         return fmi2Error;
     }
     double v0 = s->d.r[R_speed], a = s->d.dr[R_speed];

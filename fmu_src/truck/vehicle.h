@@ -73,9 +73,33 @@ int veh_state_size(const Vehicle *v);
 int veh_equilibrium(const Vehicle *v, const double z_road[], double y[], char *err, int errlen);
 void veh_forces(const Vehicle *v, const double y[], const double z_road[], const double dz_road[],
                 VehicleForces *out);
-/* n_sub RK4 substeps over h; road z(t) = z0 + dz (t - t0) */
-void veh_integrate(const Vehicle *v, double y[], const double z0[], const double dz[], double h,
-                   int n_sub);
+/* n_sub RK4 substeps over h; road z(t) = z0 + dz (t - t0). Stops at the first substep whose
+ * end state leaves the physically possible range (veh_check_range) and returns its number
+ * (1-based), writing the reason; 0 when every substep stayed in range. */
+int veh_integrate(const Vehicle *v, double y[], const double z0[], const double dz[], double h,
+                  int n_sub, char *err, int errlen);
+
+/* The physically possible range of a truck's state: a state outside it is a numerical
+ * divergence (or a forged state), reported as such long before it overflows. The bounds are
+ * far beyond what any road can cause in the model (an ISO class H road at 50 m/s, the worst
+ * case of tests/test_extreme_physics.py, reaches 1.6 m of suspension deflection, 0.7 m of tire
+ * compression and 41 m/s or rad/s) and beyond what any real truck survives; velocities are
+ * bounded by the speed of sound. Returns 0 after naming the first quantity out of range. */
+#define VEH_MAX_DEFLECTION 10.0  /* m: suspension deflection from static, tire compression */
+#define VEH_MAX_LIFT 100.0       /* m: a tire point above the road */
+#define VEH_MAX_VELOCITY 340.0   /* m/s and rad/s: vertical, pitch and roll rates */
+int veh_check_range(const Vehicle *v, const double y[], const double z_road[], char *err,
+                    int errlen);
+
+/* RK4 stability of the model linearised about its stiffest states (every tire on the road;
+ * the interleaf friction sticking, and sliding): 1 if a step h is inside RK4's stability
+ * region for every mode. Otherwise 0, with the largest stable step and the configuration
+ * that sets it in the message. */
+int veh_rk4_stable(const Vehicle *v, double h, char *err, int errlen);
+
+/* The structure of a vehicle (counts, indices, matrices) equals that of a reference built from
+ * the same parameters: 1, or 0 with the first field that differs named. */
+int veh_same(const Vehicle *a, const Vehicle *ref, char *err, int errlen);
 double veh_row_dot(const double row[], const double x[], int n);
 
 /* model state of a truck FMU: everything is plain data, copied when FMU states are saved */
