@@ -393,6 +393,35 @@ def build_one(name: str, out_dir: Path, flags: list[str], force: bool,
     return fmu_path
 
 
+MASTER_SOURCE = ROOT / "harness" / "fastmaster.c"
+MASTER_LIBRARY = "fastmaster.so"
+
+
+def build_master(out_dir: Path, flags: list[str], force: bool) -> Path:
+    """The harness's compiled fixed-step loop (harness/fastmaster.c, loaded by harness/fast.py)
+    into ``<out_dir>/fastmaster.so``, with the FMUs' compiler and flags; rebuilt only when the
+    source or the flags changed."""
+    cc = os.environ.get("CC", "cc")
+    lib = out_dir / MASTER_LIBRARY
+    # -ffp-contract=off: no fused multiply-adds, so its arithmetic is numpy's to the bit
+    cmd = [cc, *flags, "-ffp-contract=off", f"-I{fmi_headers()}", str(MASTER_SOURCE), "-o", str(lib)]
+    stamp = hashlib.sha256(MASTER_SOURCE.read_bytes() + " ".join(cmd).encode()).hexdigest()
+    stamp_path = work_root(out_dir) / "fastmaster.stamp"
+    if not force and lib.exists() and stamp_path.exists() and stamp_path.read_text() == stamp:
+        print(f"up to date: {shown(lib)}")
+        return lib
+    out_dir.mkdir(parents=True, exist_ok=True)
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        sys.exit(f"build_fmu.py: compiling the harness's fast master failed:\n{' '.join(cmd)}\n{res.stderr}")
+    if res.stderr.strip():
+        print(res.stderr, file=sys.stderr)
+    stamp_path.parent.mkdir(parents=True, exist_ok=True)
+    stamp_path.write_text(stamp)
+    print(f"built {shown(lib)} (the harness's compiled master)")
+    return lib
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("models", nargs="*", help=f"models to build (default: all of {', '.join(discover())})")
@@ -422,6 +451,7 @@ def main(argv=None) -> int:
         out_dir = args.out.resolve()
     for m in args.models or known:
         build_one(m, out_dir, SANITIZE_FLAGS if args.sanitize else CFLAGS, args.force, platforms)
+    build_master(out_dir, SANITIZE_FLAGS if args.sanitize else CFLAGS, args.force)
     return 0
 
 

@@ -36,6 +36,34 @@ UNITS = {
     "1": {},
 }
 
+# Display units (FMI 2.0 <DisplayUnit>: shown = factor x SI value): the US customary units the
+# paper and American bridge engineers use. The SI unit stays the variables' unit.
+KIP = 4448.2216152605      # N (1000 lbf)
+MPH = 0.44704              # m/s
+INCH = 0.0254              # m
+DISPLAY_UNITS = {
+    "N": {"kip": 1.0 / KIP},
+    "m/s": {"mph": 1.0 / MPH},
+    "m": {"in": 1.0 / INCH},
+    "N.m": {"kip.ft": 1.0 / (KIP * 12 * INCH)},
+}
+# Which variables show in them (a variable's own display_unit wins): every force in kip and
+# moment in kip.ft, the speed in mph, vertical displacements and heights (z..., ...deflection,
+# ...Deflection, bumpHeight, modal coordinates) in inches; lengths along the road stay in m.
+DISPLAY_RULES = [
+    ("N", r".*", "kip"),
+    ("N.m", r".*", "kip.ft"),
+    ("m/s", r"speed", "mph"),
+    ("m", r"(.*\.)?z\w*|.*[dD]eflection|\w*Height|mode\[\d+\]\.q", "in"),
+]
+
+
+def default_display_unit(name: str, unit: str | None) -> str | None:
+    for u, rx, display in DISPLAY_RULES:
+        if unit == u and re.fullmatch(rx, name):
+            return display
+    return None
+
 
 @dataclass
 class Var:
@@ -49,6 +77,11 @@ class Var:
     unit: str | None = None
     description: str = ""
     check: str | None = None      # validity rule applied when initialization ends
+    # An output's direct dependence on inputs (<ModelStructure>): patterns of input names,
+    # '*' standing for any characters, all else literal; None = on every input (FMI's
+    # default), () = on none (the output follows the inputs only through the state).
+    depends: tuple[str, ...] | None = None
+    display_unit: str | None = None  # a key of DISPLAY_UNITS[unit]
 
     def __post_init__(self):
         if self.type not in TYPES:
@@ -57,12 +90,18 @@ class Var:
             raise ValueError(f"{self.name}: unknown check {self.check!r}")
         if self.unit is not None and self.unit not in UNITS:
             raise ValueError(f"{self.name}: unit {self.unit!r} is not in fmuspec.UNITS")
-        if self.causality in ("parameter", "input") and self.start is None:
+        if (self.causality in ("parameter", "input") or self.variability == "constant") \
+                and self.start is None:
             raise ValueError(f"{self.name}: a {self.causality} needs a start value")
+        if self.display_unit is not None and self.display_unit not in DISPLAY_UNITS.get(self.unit, {}):
+            raise ValueError(f"{self.name}: display unit {self.display_unit!r} is not defined for "
+                             f"unit {self.unit!r} in fmuspec.DISPLAY_UNITS")
+        if self.depends is not None and self.causality != "output":
+            raise ValueError(f"{self.name}: only outputs declare dependencies on inputs")
 
     @property
     def initial(self) -> str | None:
-        if self.causality == "parameter":
+        if self.causality == "parameter" or self.variability == "constant":
             return "exact"
         if self.causality in ("calculatedParameter", "output", "local"):
             return "calculated"
@@ -92,6 +131,27 @@ class ModelSpec:
         dup = {n for n in names if names.count(n) > 1}
         if dup:
             raise ValueError(f"{self.identifier}: duplicate variable names {sorted(dup)}")
+        for v in self.variables:
+            self.dependencies(v)  # every pattern must name an input
+            if v.display_unit is None and v.type == "Real":
+                v.display_unit = default_display_unit(v.name, v.unit)
+
+    def dependencies(self, output: Var) -> list[str] | None:
+        """The inputs `output` depends on directly (its `depends` patterns matched against the
+        model's inputs), None for every input. A pattern that matches no input is an error
+        (a misspelt name would silently drop a dependency)."""
+        if output.depends is None:
+            return None
+        inputs = [v.name for v in self.variables if v.causality == "input"]
+        out = set()
+        for pattern in output.depends:
+            rx = re.compile(".*".join(re.escape(part) for part in pattern.split("*")))
+            hits = {n for n in inputs if rx.fullmatch(n)}
+            if not hits:
+                raise ValueError(f"{self.identifier}: {output.name} depends on {pattern!r}, "
+                                 "which matches no input")
+            out |= hits
+        return [n for n in inputs if n in out]
 
     def by_type(self, type_: str) -> list[Var]:
         return [v for v in self.variables if v.type == type_]

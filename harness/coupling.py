@@ -87,12 +87,13 @@ class CoupledResult:
 
 def coupled_run(case: Case, bridge: dict | None = None, outputs: list[str] | None = None,
                 order: str = "gauss-seidel", interpolate: bool = True,
-                bridge_outputs=BRIDGE_OUTPUTS) -> CoupledResult:
+                bridge_outputs=BRIDGE_OUTPUTS, engine: str | None = None) -> CoupledResult:
     """Run a case (truck FMU, road FMU) with the bridge FMU in the loop (``bridge``: its
     parameters, ``{}`` for the defaults; ``None``: no bridge, the road alone).
 
     ``interpolate=False`` holds every input over each step (no derivatives to the truck or the
-    bridge); ``order="jacobi"`` is libcosim's order (see the module's docstring)."""
+    bridge); ``order="jacobi"`` is libcosim's order (see the module's docstring); ``engine``:
+    master.run's."""
     speed = Speed(tuple(zip(*case.speed_table))) if getattr(case, "speed_table", ()) else Speed(case.speed)
     if bridge is not None:   # the FMU checks its parameters when initialization ends: say why now
         with FMUInstance(fmu_path("Bridge"), "bridge", bridge) as probe:
@@ -105,7 +106,7 @@ def coupled_run(case: Case, bridge: dict | None = None, outputs: list[str] | Non
         nw = wheel_count(truck)
         extras = [bridge_extra(br, nw, bridge_outputs)] if br is not None else []
         res = run(case.truck, road, speed, case.t_end, case.dt, outputs=outputs, interpolate=interpolate,
-                  truck_instance=truck, rate=case.road_rate, order=order, extras=extras)
+                  truck_instance=truck, rate=case.road_rate, order=order, extras=extras, engine=engine)
         offsets = np.array([truck.get(f"wheel[{i}].offset") for i in range(1, nw + 1)])
         loads = np.array([truck.get(f"wheel[{i}].tireForceStatic") for i in range(1, nw + 1)])
         if br is None:

@@ -239,22 +239,31 @@ class RealPort:
                                             inst.function("fmi2SetRealInputDerivatives"))
         self._c = inst.component
 
+    @property
+    def vr(self):
+        """The value references, a ctypes array (for compiled callers)."""
+        return self._vr
+
+    def fail(self, call: str):
+        """Raise the FMUError of a failed ``call`` (getReal, setReal, ...) on this port."""
+        self.inst._raise(f"{call} of {', '.join(self.names[:3])}...")
+
     def read(self) -> np.ndarray:
         if self.n and self._get(self._c, self._vr, self.n, self._buf) > 1:
-            self.inst._raise(f"getReal of {', '.join(self.names[:3])}...")
+            self.fail("getReal")
         return self.values
 
     def write(self, values=None):
         if values is not None:
             self.values[:] = values
         if self.n and self._set(self._c, self._vr, self.n, self._buf) > 1:
-            self.inst._raise(f"setReal of {', '.join(self.names[:3])}...")
+            self.fail("setReal")
 
     def write_derivatives(self, derivatives=None):
         if derivatives is not None:
             self.derivatives[:] = derivatives
         if self.n and self._setd(self._c, self._vr, self.n, self._order, self._dbuf) > 1:
-            self.inst._raise(f"setRealInputDerivatives of {', '.join(self.names[:3])}...")
+            self.fail("setRealInputDerivatives")
 
 
 class BoolPort:

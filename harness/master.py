@@ -80,6 +80,12 @@ class Speed:
             return self.constant
         return float(np.interp(t, self.t, self.v))
 
+    def values(self, t: np.ndarray) -> np.ndarray:
+        """The speed at every time of ``t`` (the same numbers as calling it at each)."""
+        if self.constant is not None:
+            return np.full(len(t), self.constant)
+        return np.interp(t, self.t, self.v)
+
 
 @dataclass
 class Result:
@@ -154,32 +160,59 @@ class _Link:
         self.truck_in.write(held if jacobi else self.ex_out.read())
 
 
+def road_ports(road: FMUInstance, n_wheels: int):
+    """The road FMU's ports: its inputs ``wheel[i].x``; its outputs ``z`` then ``dzdx``."""
+    wheels = range(1, n_wheels + 1)
+    return (road.real_port([f"wheel[{i}].x" for i in wheels]),
+            road.real_port([f"wheel[{i}].z" for i in wheels] + [f"wheel[{i}].dzdx" for i in wheels]))
+
+
 def road_function(road: RoadFunction | FMUInstance, n_wheels: int) -> RoadFunction:
     """``road`` as a function of the wheel positions returning ``(z, dz/dx)``."""
     if not isinstance(road, FMUInstance):
         return road
-    rx = road.real_port([f"wheel[{i}].x" for i in range(1, n_wheels + 1)])
-    rz = road.real_port([f"wheel[{i}].z" for i in range(1, n_wheels + 1)] +
-                        [f"wheel[{i}].dzdx" for i in range(1, n_wheels + 1)])
+    rx, rz = road_ports(road, n_wheels)
 
     def road_at(x):
         rx.write(x)
         zs = rz.read()
         return zs[:n_wheels].copy(), zs[n_wheels:].copy()
+    road_at.ports = rx, rz
     return road_at
+
+
+ENGINES = ("fast", "python")
+
+
+def _engine(engine: str | None, road, truck_path: Path):
+    """The compiled loop's library for ``engine``, or None for the Python loop."""
+    if engine is None:
+        engine = "fast"
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if engine == "python" or not isinstance(road, FMUInstance):
+        return None
+    from . import fast
+    return fast.library(Path(truck_path).parent)
 
 
 def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float,
         dt: float = 0.005, params: dict | None = None, outputs: list[str] | None = None,
         interpolate: bool = True, truck_instance: FMUInstance | None = None,
-        rate: str = "secant", order: str = "gauss-seidel", extras: list[Extra] = ()) -> Result:
+        rate: str = "secant", order: str = "gauss-seidel", extras: list[Extra] = (),
+        engine: str | None = None) -> Result:
     """Run one truck on one road at a fixed communication step ``dt`` up to ``t_end``.
 
     ``road`` is a road FMU instance (initialized by the caller) or a function of the wheel
     positions returning ``(z, dz/dx)`` arrays. ``interpolate``: pass input derivatives to the
     truck (when it can interpolate inputs), so the road is linear in time inside a step.
     ``extras``: further FMUs in the loop (:class:`Extra`); ``order``: see the module's docstring.
+    ``engine``: ``"fast"`` (the default) steps in the compiled loop of harness/fastmaster.c,
+    ``"python"`` in the Python loop below; the two give the same numbers to the bit. A Python
+    road function always runs in the Python loop; without the compiled loop (not built) the
+    Python loop runs and one line on stderr says so.
     """
+    lib = _engine(engine, road, truck_instance.path if truck_instance else fmu_path(truck))
     if rate not in RATES:
         raise ValueError(f"rate must be 'secant' or 'slope', got {rate!r}")
     if order not in ORDERS:
@@ -233,6 +266,12 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
         vals = out_port.read()
         data[0] = vals[:nr]
 
+        if lib is not None:
+            from . import fast
+            fast.loop(lib, inst, road_fmu, out_port, in_port, road_at.ports, links, records, data,
+                      x, speed.values(t[:-1]), speed.values(t[:-1] + dt), dt, jacobi, interpolate,
+                      rate == "secant")
+            n_steps = 0                      # stepped: the Python loop below has nothing to do
         for k in range(n_steps):
             tk = t[k]
             x_before, x = x, vals[nr:].copy()
@@ -267,4 +306,4 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
 
 
 __all__ = ["run", "Result", "Extra", "Speed", "fmu_path", "wheel_count", "road_function",
-           "FMUError", "ORDERS"]
+           "road_ports", "FMUError", "ORDERS", "ENGINES"]

@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import ast
+import dataclasses
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-from harness.fmu import FMUInstance
+from harness.fmu import FMUError, FMUInstance
 
 ROOT = Path(__file__).resolve().parents[1]
 PRIVATE = {"_call", "_fmu", "_raise", "_do_step", "_functions"}
@@ -45,3 +47,83 @@ def test_life_cycle_methods(fmus):
         assert np.array_equal(runs[0], runs[1]) and abs(runs[0][0] - 1.0) < 1e-12
         assert inst.function("fmi2DoStep") is inst.function("fmi2DoStep")
         assert inst.component
+
+
+# ---- the compiled loop (engine="fast") against the Python loop ---------------------------
+
+def _cases():
+    from harness.cases import MPH, bump_case, road_case
+    psd = dataclasses.replace(road_case("HS20_44", 55 * MPH, "good", 1), t_end=3.0)
+    varying = dataclasses.replace(road_case("H20_44", 20.0, "average", 2), t_end=3.0,
+                                  speed_table=((0.0, 20.0), (1.0, 28.0), (2.5, 12.0)))
+    return {"bump": bump_case("H20_44", 20 * MPH, 0.1), "psd": psd, "variable-speed": varying}
+
+
+@pytest.mark.parametrize("kind", ["bump", "psd", "variable-speed"])
+def test_fast_loop_is_the_python_loop_to_the_bit(fmus, kind):
+    from harness.cases import run_case
+    case = _cases()[kind]
+    fast = run_case(case, keep_history=True, engine="fast").history
+    slow = run_case(case, keep_history=True, engine="python").history
+    assert fast.names == slow.names and np.array_equal(fast.data, slow.data)
+    assert np.ptp(fast.data[:, 0]) > 100.0                  # the forces did move
+
+
+@pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
+def test_fast_loop_with_the_bridge_is_the_python_loop_to_the_bit(fmus, order):
+    from harness.cases import MPH, road_case, wheel_offsets
+    from harness.coupling import coupled_run, crossing
+    case = road_case("H20_44", 45 * MPH, "average", 3)
+    case, start = crossing(case, wheel_offsets("H20_44", case.truck_params), 2.0, 25.0)
+    bridge = {"startPosition": start, "staticCorrection": True}
+    fast = coupled_run(case, bridge, order=order, engine="fast")
+    slow = coupled_run(case, bridge, order=order, engine="python")
+    assert np.array_equal(fast.truck.data, slow.truck.data)
+    assert np.array_equal(fast.bridge.data, slow.bridge.data)
+    assert fast.maxima()[0] > 1e-3                           # the deck did deflect
+
+
+def _failing_run(engine):
+    """A speed that leaps to 1.5e308 m/s at 0.3 s: its derivative overflows, the truck refuses
+    the step at t = 0.3 s (the road FMU has already stepped)."""
+    from harness.cases import MPH, bump_case
+    from harness.master import Speed, fmu_path, run
+    case = bump_case("H20_44", 20 * MPH, 0.1)
+    road = FMUInstance(fmu_path("RoadProfile"), "road", case.road_params)
+    road.initialize()
+    try:
+        with FMUInstance(fmu_path(case.truck), "truck", case.truck_params) as truck:
+            with pytest.raises(FMUError) as err:
+                run(case.truck, road, Speed(((0.0, 0.3, 0.31), (9.0, 9.0, 1.5e308))), 1.0, case.dt,
+                    truck_instance=truck, rate=case.road_rate, engine=engine)
+            return str(err.value), truck.time, road.time, list(truck.messages)
+    finally:
+        road.terminate()
+
+
+def test_fast_loop_raises_the_python_loops_error(fmus):
+    fast, slow = _failing_run("fast"), _failing_run("python")
+    assert fast == slow
+    assert fast[0].startswith("H20_44.fmu: doStep at t = 0.3: ") and "speed" in fast[0]
+
+
+def test_without_the_compiled_loop_the_python_loop_runs(fmus, tmp_path, capsys):
+    """An FMU folder without fastmaster.so: the Python loop, and one line on stderr saying so."""
+    import shutil
+
+    from harness.cases import MPH, bump_case
+    from harness.master import Speed, run
+    case = bump_case("H20_44", 20 * MPH, 0.1)
+    for m in ("H20_44", "RoadProfile"):
+        shutil.copy(fmus[m], tmp_path / f"{m}.fmu")
+    got = []
+    for _ in range(2):
+        road = FMUInstance(tmp_path / "RoadProfile.fmu", "road", case.road_params)
+        road.initialize()
+        with FMUInstance(tmp_path / "H20_44.fmu", "truck", case.truck_params) as truck:
+            got.append(run(case.truck, road, Speed(case.speed), 0.5, case.dt, truck_instance=truck,
+                           rate=case.road_rate).data)
+        road.terminate()
+    lines = [s for s in capsys.readouterr().err.splitlines() if "fastmaster" in s]
+    assert len(lines) == 1 and "running the Python loop" in lines[0]
+    assert np.array_equal(got[0], got[1])

@@ -5,6 +5,8 @@ are contiguous so that the C model can index them (``R_wheel_tireForce(i)``).
 """
 from __future__ import annotations
 
+import re
+from dataclasses import replace
 from pathlib import Path
 
 from fmuspec import ModelSpec, Var, parameters_from_toml
@@ -25,6 +27,23 @@ COMMON_PARAMETERS = [
 
 def _family(n, pattern, **kw):
     return [Var(pattern.format(i=i), **kw) for i in range(1, n + 1)]
+
+
+def feedthrough(name: str) -> tuple[str, ...]:
+    """The inputs a truck output follows at once, without a step (<ModelStructure>): a tire's
+    force and contact follow the surface under that wheel (every input of the wheel named
+    z..., e.g. zRoad and zDeck), an axle's tire force its two tires'; every other output
+    follows the inputs only through the state. (The kingpin force too: the tires push on the
+    axles only, which have no inertial coupling to the bodies, so a body's acceleration
+    depends on the suspension forces, which are state.)"""
+    m = re.fullmatch(r"wheel\[(\d+)\]\.(tireForce|contact)", name)
+    if m:
+        return (f"wheel[{m[1]}].z*",)
+    m = re.fullmatch(r"axle\[(\d+)\]\.tireForce", name)
+    if m:
+        j = int(m[1])
+        return (f"wheel[{2 * j - 1}].z*", f"wheel[{2 * j}].z*")
+    return ()
 
 
 def truck_model(identifier: str, description: str, n_axles: int, bodies: list[str],
@@ -66,25 +85,34 @@ def truck_model(identifier: str, description: str, n_axles: int, bodies: list[st
               Var(f"{b}.pitch", unit="rad", description="pitch, nose up positive", **out),
               Var(f"{b}.roll", unit="rad", description="roll, left side up positive", **out),
               Var(f"{b}.vz", unit="m/s", description="vertical velocity of the CG", **out),
-              Var(f"{b}.pitchRate", unit="rad/s", **out),
-              Var(f"{b}.rollRate", unit="rad/s", **out)]
+              Var(f"{b}.pitchRate", unit="rad/s", description="pitch rate, nose up positive", **out),
+              Var(f"{b}.rollRate", unit="rad/s", description="roll rate, left side up positive", **out)]
     v += _family(n_axles, "axle[{i}].z", unit="m", description="vertical displacement of the axle", **out)
     v += _family(n_axles, "axle[{i}].roll", unit="rad", description="axle roll, left side up positive", **out)
-    v += _family(n_axles, "axle[{i}].vz", unit="m/s", **out)
-    v += _family(n_axles, "axle[{i}].rollRate", unit="rad/s", **out)
+    v += _family(n_axles, "axle[{i}].vz", unit="m/s", description="vertical velocity of the axle", **out)
+    v += _family(n_axles, "axle[{i}].rollRate", unit="rad/s", description="axle roll rate, left side up positive",
+                 **out)
     v += list(extra_outputs)
     # static values (flat road): the R_s of the impact factor
     v += _family(nw, "wheel[{i}].tireForceStatic", unit="N", description="static tire force on a flat road", **calc)
     v += _family(nw, "wheel[{i}].suspensionForceStatic", unit="N",
                  description="static suspension force on a flat road", **calc)
-    v += _family(n_axles, "axle[{i}].tireForceStatic", unit="N", **calc)
-    v += _family(n_axles, "axle[{i}].suspensionForceStatic", unit="N", **calc)
+    v += _family(n_axles, "axle[{i}].tireForceStatic", unit="N",
+                 description="static sum of the axle's two tire forces on a flat road", **calc)
+    v += _family(n_axles, "axle[{i}].suspensionForceStatic", unit="N",
+                 description="static sum of the axle's two suspension forces on a flat road", **calc)
     v += _family(n_axles, "axle[{i}].damperCoefficient", unit="N.s/m",
                  description="per side: 2 dampingRatio sqrt(springStiffness x mass/2)", **calc)
     v += _family(nw, "wheel[{i}].offset", unit="m",
                  description="longitudinal position of the contact point relative to wheel 1 (negative behind)",
                  **calc)
     v += list(extra_calculated)
+    # the structure, for a master that wires by reading it
+    v += [Var("nAxles", "Integer", "output", "constant", n_axles,
+              description="number of axles; axle j carries wheel[2j-1] (left) and wheel[2j] (right)"),
+          Var("nWheels", "Integer", "output", "constant", nw,
+              description="number of wheels, wheel[1] to wheel[nWheels], axle by axle from the front")]
+    v = [replace(x, depends=feedthrough(x.name)) if x.causality == "output" else x for x in v]
     return ModelSpec(
         identifier=identifier,
         description=description,
