@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parent
 FMU_SRC = ROOT / "fmu_src"
 sys.path.insert(0, str(FMU_SRC))
 
-from fmuspec import TYPES, UNITS, ModelSpec, Var  # noqa: E402
+from fmuspec import DISPLAY_UNITS, TYPES, UNITS, ModelSpec, Var  # noqa: E402
 
 GUID_PLACEHOLDER = "@GUID@"
 CFLAGS = ["-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-fvisibility=hidden"]
@@ -194,6 +194,8 @@ def generate_xml(spec: ModelSpec, source_files: list[str]) -> str:
     for u in units:
         exps = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
         out += [f"    <Unit name={quoteattr(u)}>", f"      <BaseUnit {exps}/>".replace("<BaseUnit />", "<BaseUnit/>"),
+                *[f'      <DisplayUnit name={quoteattr(d)} factor="{f!r}"/>'
+                  for d, f in DISPLAY_UNITS.get(u, {}).items()],
                 "    </Unit>"]
     out += ["  </UnitDefinitions>",
             "  <LogCategories>",
@@ -214,6 +216,8 @@ def generate_xml(spec: ModelSpec, source_files: list[str]) -> str:
         inner = []
         if v.unit and v.type == "Real":
             inner.append(f"unit={quoteattr(v.unit)}")
+            if v.display_unit:
+                inner.append(f"displayUnit={quoteattr(v.display_unit)}")
         if v.type == "Real" and v.check in ("positive", "nonnegative"):
             inner.append('min="0"')
         if v.type == "Real" and v.check == "fraction":
@@ -225,11 +229,16 @@ def generate_xml(spec: ModelSpec, source_files: list[str]) -> str:
         out.append("    </ScalarVariable>")
     out.append("  </ModelVariables>")
     index = {v.name: k for k, v in enumerate(ordered, start=1)}
-    outputs = [index[v.name] for v in ordered if v.causality == "output"]
-    initial = [index[v.name] for v in ordered
-               if v.causality == "output" or v.causality == "calculatedParameter"]
-    out += ["  <ModelStructure>", "    <Outputs>",
-            *[f'      <Unknown index="{i}"/>' for i in outputs],
+    outputs = []
+    for v in ordered:
+        if v.causality == "output":
+            deps = spec.dependencies(v)
+            attr = "" if deps is None else f' dependencies="{" ".join(str(index[n]) for n in deps)}"'
+            outputs.append(f'      <Unknown index="{index[v.name]}"{attr}/>')
+    # outputs and calculated parameters computed in initialization (constants are not)
+    initial = [index[v.name] for v in ordered if v.initial == "calculated"
+               and v.causality in ("output", "calculatedParameter")]
+    out += ["  <ModelStructure>", "    <Outputs>", *outputs,
             "    </Outputs>", "    <InitialUnknowns>",
             *[f'      <Unknown index="{i}"/>' for i in initial],
             "    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>", ""]
