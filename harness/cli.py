@@ -25,6 +25,7 @@ from .cases import (AVERAGES, FT, KIP, MPH, PAPER_REALIZATIONS, QUANTITIES, ROAD
                     SETTINGS, bump_case, make_case, road_case, run_case, wheel_offsets)
 from .paper import PAPER_AVERAGE
 from .fmu import FMUError
+from .master import ENGINE_ENV, ENGINES
 
 
 class UserError(Exception):
@@ -317,6 +318,10 @@ def parser() -> argparse.ArgumentParser:
 
     from . import ssp  # ssp, bridge: SSP packages, fmpy inputs, truck + road + bridge (docs/drop-in.md)
     ssp.add_subcommands(sub)
+    for name in ("run", "table", "paper", "sweep", "bridge"):
+        sub.choices[name].add_argument(
+            "--engine", choices=ENGINES, help="the master's stepping loop: fast (compiled, the "
+            "default when built) or python (the reference); the same numbers to the bit")
     return ap
 
 
@@ -327,6 +332,9 @@ def main(argv=None) -> int:
         v = getattr(a, name, None)
         if v is not None and v < 1:
             ap.error(f"--{name} must be >= 1, got {v}")
+    engine_before = os.environ.get(ENGINE_ENV)
+    if getattr(a, "engine", None):   # every run of the command, in worker processes too
+        os.environ[ENGINE_ENV] = a.engine
     try:
         ensure_fmus()
         return a.func(a)
@@ -337,6 +345,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("truck-impact: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if engine_before is None:
+            os.environ.pop(ENGINE_ENV, None)
+        else:
+            os.environ[ENGINE_ENV] = engine_before
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ initialization mode.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -182,14 +183,18 @@ def road_function(road: RoadFunction | FMUInstance, n_wheels: int) -> RoadFuncti
 
 
 ENGINES = ("fast", "python")
+# the default engine of every run in this process and the processes it starts (the CLI's
+# --engine sets it): "fast" when unset
+ENGINE_ENV = "TRUCK_IMPACT_ENGINE"
 
 
 def _engine(engine: str | None, road, truck_path: Path):
     """The compiled loop's library for ``engine``, or None for the Python loop."""
     if engine is None:
-        engine = "fast"
+        engine = os.environ.get(ENGINE_ENV) or "fast"
     if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}"
+                         + (f" (from {ENGINE_ENV})" if engine == os.environ.get(ENGINE_ENV) else ""))
     if engine == "python" or not isinstance(road, FMUInstance):
         return None
     from . import fast
@@ -207,8 +212,9 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
     positions returning ``(z, dz/dx)`` arrays. ``interpolate``: pass input derivatives to the
     truck (when it can interpolate inputs), so the road is linear in time inside a step.
     ``extras``: further FMUs in the loop (:class:`Extra`); ``order``: see the module's docstring.
-    ``engine``: ``"fast"`` (the default) steps in the compiled loop of harness/fastmaster.c,
-    ``"python"`` in the Python loop below; the two give the same numbers to the bit. A Python
+    ``engine``: ``"fast"`` (the default, or the ``TRUCK_IMPACT_ENGINE`` environment variable)
+    steps in the compiled loop of harness/fastmaster.c, ``"python"`` in the Python loop below;
+    the two give the same numbers to the bit. A Python
     road function always runs in the Python loop; without the compiled loop (not built) the
     Python loop runs and one line on stderr says so.
     """

@@ -127,3 +127,31 @@ def test_without_the_compiled_loop_the_python_loop_runs(fmus, tmp_path, capsys):
     lines = [s for s in capsys.readouterr().err.splitlines() if "fastmaster" in s]
     assert len(lines) == 1 and "running the Python loop" in lines[0]
     assert np.array_equal(got[0], got[1])
+
+
+def test_engine_flag_of_the_commands(fmus, capsys):
+    """--engine on run, table, paper, sweep, bridge; run prints the same with either engine."""
+    import os
+
+    from harness.cli import main, parser
+    from harness.master import ENGINE_ENV
+    sub = next(a for a in parser()._actions if a.dest == "command").choices
+    for name in ("run", "table", "paper", "sweep", "bridge"):
+        assert "--engine" in sub[name].format_help(), name
+    outs = []
+    for engine in ("fast", "python"):
+        args = ["run", "--truck", "H20_44", "--road", "bump", "--mph", "20", "--engine", engine]
+        assert main(args) == 0
+        outs.append(capsys.readouterr().out)
+        assert ENGINE_ENV not in os.environ               # the command's setting ends with it
+    assert outs[0] == outs[1] and "impact" in outs[0].lower()
+
+
+def test_engine_names_are_checked(fmus, monkeypatch):
+    from harness.cases import MPH, bump_case, run_case
+    case = bump_case("H20_44", 20 * MPH, 0.1)
+    with pytest.raises(ValueError, match="engine must be one of fast, python, got 'turbo'"):
+        run_case(case, engine="turbo")
+    monkeypatch.setenv("TRUCK_IMPACT_ENGINE", "jet")
+    with pytest.raises(ValueError, match="got 'jet' \\(from TRUCK_IMPACT_ENGINE\\)"):
+        run_case(case)
