@@ -359,14 +359,20 @@ def build_one(name: str, out_dir: Path, flags: list[str], force: bool,
     digest.update(xml.encode())
     h = digest.hexdigest()
     guid = "{%s-%s-%s-%s-%s}" % (h[0:8], h[8:12], h[12:16], h[16:20], h[20:32])
-    cross = " ".join(platforms) + (f" zig {zig_cc()[1]}" if platforms else "")
-    stamp = hashlib.sha256((h + " ".join(flags) + platform.machine() + cross).encode()).hexdigest()
+    # the stamp: what the linux64 build depends on, then the cross platforms and zig's version.
+    # An FMU built for more platforms than asked is up to date too (a plain build after
+    # --platforms keeps them); any change of the sources rebuilds it for what is asked only.
+    base = hashlib.sha256((h + " ".join(flags) + platform.machine()).encode()).hexdigest()
+    stamp = "\n".join([base, " ".join(platforms), zig_cc()[1] if platforms else ""])
 
     fmu_path = out_dir / f"{name}.fmu"
     stamp_path = work / "stamp"
-    if not force and fmu_path.exists() and stamp_path.exists() and stamp_path.read_text() == stamp:
-        print(f"up to date: {shown(fmu_path)}")
-        return fmu_path
+    if not force and fmu_path.exists() and stamp_path.exists():
+        old_base, old_platforms, old_zig = (stamp_path.read_text().split("\n") + ["", ""])[:3]
+        if old_base == base and set(platforms) <= set(old_platforms.split()) \
+                and (not platforms or old_zig == zig_cc()[1]):
+            print(f"up to date: {shown(fmu_path)}")
+            return fmu_path
 
     if work.exists():
         shutil.rmtree(work)

@@ -220,3 +220,12 @@ def test_aarch64_binary_runs_under_qemu_like_the_native_one(cross_fmus, tmp_path
     b = [float(x) for x in ref.stdout.split()]
     assert len(a) == 3 and a[0] > 0
     assert a == pytest.approx(b, rel=1e-9, abs=1e-12)
+
+
+@need_zig
+def test_a_plain_build_keeps_the_other_platforms(cross_fmus):
+    """build_fmu.py without --platforms after a cross build (the tests' own fixture does) finds
+    the FMUs up to date and leaves their other binaries in."""
+    build_fmu.main(["--out", str(cross_fmus["H20_44"].parent)])
+    with zipfile.ZipFile(cross_fmus["H20_44"]) as z:
+        assert "binaries/win64/H20_44.dll" in z.namelist()
