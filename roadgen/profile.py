@@ -18,6 +18,7 @@ KINDS = ("flat", "stepBump", "psd", "table")
 METHODS = ("harmonic", "filter")
 FILTER_CORNER = 0.01  # cycle/m, corner of the first-order filter (section 6)
 MAX_SAMPLES = 1 << 24
+MAX_HARMONIC_SAMPLES = 1 << 20  # method harmonic (section 5: an FFT of 2^21 complex values)
 MAX_REALIZATIONS = 1000  # and realizations x samples <= MAX_SAMPLES (section 8a)
 TRACKS = {"left": 0, "right": 1, 0: 0, 1: 1}
 
@@ -113,12 +114,10 @@ def harmonic_part(roughness, waviness, seed, stream, m, spacing):
     lr = np.log((k + 0.5) / (k - 0.5))
     amp = np.sqrt(2.0 * cell_integral(roughness, waviness, (k - 0.5) * dn, lr))
     theta = TWO_PI * uniforms(seed, stream, k)
-    i = np.arange(m, dtype=np.int64)
-    z = np.zeros(m)
-    for kk, a, th in zip(k.tolist(), amp.tolist(), theta.tolist()):
-        frac = ((kk * i) % m) / m
-        z += a * np.cos(TWO_PI * frac + th)
-    return z
+    # sum_k a_k cos(2 pi k i / M + theta_k) as the inverse DFT of a_k e^(i theta_k): O(M log M)
+    c = np.zeros(m, dtype=complex)
+    c[k] = amp * np.cos(theta) + 1j * amp * np.sin(theta)
+    return (np.fft.ifft(c) * m).real
 
 
 def filter_part(roughness, seed, stream, m, spacing):
@@ -323,6 +322,10 @@ def _make_psd(given):
     if not 0.0 <= coh <= 1.0:
         raise ValueError(f"coherence must be within [0, 1], got {coh!r}")
     m = sample_count(length, spacing)
+    if method == "harmonic" and m > MAX_HARMONIC_SAMPLES:
+        raise ValueError(f"length/spacing gives {m} samples; method 'harmonic' takes at most"
+                         f" {MAX_HARMONIC_SAMPLES} (length={length}, spacing={spacing}: shorten"
+                         " the road or widen the spacing)")
     nr = _realizations(p["realizations"], m)
     zl, zr = psd_tracks(a, w, method, seed, m, spacing, coh)
     for r in range(1, nr):   # section 8a: the mean of realizations 0 .. nr - 1

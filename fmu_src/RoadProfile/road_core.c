@@ -6,14 +6,23 @@
  * tests/test_road_core_c.py checks that both agree to 1e-12 m. Section numbers below
  * refer to that file.
  */
+#if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
+#define _POSIX_C_SOURCE 200809L /* open, fstat, fcntl, fdopen: a table file is a regular file */
+#endif
 #include "road_core.h"
 
+#include <errno.h>
 #include <locale.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#if !defined(_WIN32)
+#include <fcntl.h>
+#include <unistd.h>
+#endif
 
 #define TWO_PI 6.283185307179586
 #define PHI0 0.15915494309189535
@@ -139,16 +148,101 @@ int road_preset_roughness(const char *preset, double waviness, double *roughness
 
 /* ---- generation (sections 4-7) ----------------------------------------------------- */
 
-/* One stream's random-phase harmonic superposition, added into z[0..m-1] (zeroed). */
-static void harmonic_part(double a_coef, double w, uint64_t seed, uint64_t stream,
-                          size_t m, double dx, double *z)
+/* ---- the inverse DFT of the harmonic method (section 5), O(m log m) --------------------- */
+
+/* In-place radix-2 FFT of n (a power of 2) complex values, X_j = sum_k x_k e^(-2 pi i jk/n),
+ * with the twiddle factors e^(-2 pi i k/n), k < n/2, given (cos, sin) in wc, ws. */
+static void fft_pow2(double *re, double *im, size_t n, const double *wc, const double *ws)
+{
+    size_t i, j, len, k;
+    for (i = 1, j = 0; i < n; ++i) {
+        size_t bit = n >> 1;
+        for (; j & bit; bit >>= 1) j ^= bit;
+        j ^= bit;
+        if (i < j) {
+            double t = re[i]; re[i] = re[j]; re[j] = t;
+            t = im[i]; im[i] = im[j]; im[j] = t;
+        }
+    }
+    for (len = 2; len <= n; len <<= 1) {
+        size_t half = len >> 1, stride = n / len;
+        for (i = 0; i < n; i += len) {
+            for (k = 0; k < half; ++k) {
+                double c = wc[k * stride], sn = -ws[k * stride];
+                double *ar = re + i + k, *ai = im + i + k, *br = ar + half, *bi = ai + half;
+                double tr = *br * c - *bi * sn, ti = *br * sn + *bi * c;
+                *br = *ar - tr;
+                *bi = *ai - ti;
+                *ar += tr;
+                *ai += ti;
+            }
+        }
+    }
+}
+
+/* z_i = Re sum_{k<m} (cr_k + i ci_k) e^(2 pi i k i/m) for i < m, any m, by Bluestein's
+ * identity k i = (k^2 + i^2 - (i - k)^2) / 2: a convolution with the chirp
+ * e^(-i pi j^2/m), done with three FFTs of a power of 2 L >= 2m - 1. The chirp's angle is
+ * reduced exactly (j^2 mod 2m, in integers) before the cosine. */
+static int inverse_dft_real(const double *cr, const double *ci, size_t m, double *z, Mem mem)
+{
+    size_t L = 1, j;
+    double *buf, *ar, *ai, *br, *bi, *wc, *ws, *chc, *chs;
+    while (L < 2 * m - 1) L <<= 1;
+    buf = alloc_doubles(mem, 5 * L + 2 * m);
+    if (buf == NULL) return ROAD_ENOMEM;
+    ar = buf; ai = ar + L; br = ai + L; bi = br + L; wc = bi + L; ws = wc + L / 2;
+    chc = ws + L / 2; chs = chc + m;
+    for (j = 0; j < L / 2; ++j) {
+        wc[j] = cos(TWO_PI * (double)j / (double)L);
+        ws[j] = sin(TWO_PI * (double)j / (double)L);
+    }
+    for (j = 0; j < m; ++j) { /* e^(i pi j^2 / m) */
+        uint64_t q = ((uint64_t)j * (uint64_t)j) % (2 * (uint64_t)m);
+        double ang = (TWO_PI / 2.0) * (double)q / (double)m;
+        chc[j] = cos(ang);
+        chs[j] = sin(ang);
+    }
+    for (j = 0; j < L; ++j) ar[j] = ai[j] = br[j] = bi[j] = 0.0;
+    for (j = 0; j < m; ++j) {
+        ar[j] = cr[j] * chc[j] - ci[j] * chs[j];
+        ai[j] = cr[j] * chs[j] + ci[j] * chc[j];
+        br[j] = chc[j];
+        bi[j] = -chs[j];
+        if (j > 0) {
+            br[L - j] = chc[j];
+            bi[L - j] = -chs[j];
+        }
+    }
+    fft_pow2(ar, ai, L, wc, ws);
+    fft_pow2(br, bi, L, wc, ws);
+    for (j = 0; j < L; ++j) { /* product, conjugated: the inverse FFT as a forward one */
+        double pr = ar[j] * br[j] - ai[j] * bi[j], pi = ar[j] * bi[j] + ai[j] * br[j];
+        ar[j] = pr;
+        ai[j] = -pi;
+    }
+    fft_pow2(ar, ai, L, wc, ws);
+    for (j = 0; j < m; ++j) { /* y_j = conj(ar_j) / L; z_j = Re(e^(i pi j^2/m) y_j) */
+        double yr = ar[j] / (double)L, yi = -ai[j] / (double)L;
+        z[j] = chc[j] * yr - chs[j] * yi;
+    }
+    mem.release(buf);
+    return ROAD_OK;
+}
+
+/* One stream's random-phase harmonic superposition into z[0..m-1]: the inverse DFT of the
+ * components a_k e^(i theta_k), k = 1..K. */
+static int harmonic_part(double a_coef, double w, uint64_t seed, uint64_t stream,
+                         size_t m, double dx, double *z, Mem mem)
 {
     uint64_t key = stream_key(seed, stream);
-    size_t k_max = (m - 1) / 2, i;
+    size_t k_max = (m - 1) / 2, k;
     double dn = 1.0 / ((double)m * dx);
-    int64_t k, mm = (int64_t)m;
-    for (i = 0; i < m; ++i) z[i] = 0.0;
-    for (k = 1; k <= (int64_t)k_max; ++k) {
+    double *c = alloc_doubles(mem, 2 * m);
+    int rc;
+    if (c == NULL) return ROAD_ENOMEM;
+    for (k = 0; k < 2 * m; ++k) c[k] = 0.0;
+    for (k = 1; k <= k_max; ++k) {
         double kd = (double)k;
         double lr = log((kd + 0.5) / (kd - 0.5));
         double s = (1.0 - w) * lr;
@@ -156,12 +250,12 @@ static void harmonic_part(double a_coef, double w, uint64_t seed, uint64_t strea
         double cell = a_coef * pow(PHI0, w) * pow((kd - 0.5) * dn, 1.0 - w) * lr * g;
         double amp = sqrt(2.0 * cell);
         double theta = TWO_PI * key_uniform(key, (uint64_t)k);
-        int64_t ii;
-        for (ii = 0; ii < mm; ++ii) {
-            double frac = (double)((k * ii) % mm) / (double)mm;
-            z[ii] = z[ii] + amp * cos(TWO_PI * frac + theta);
-        }
+        c[k] = amp * cos(theta);
+        c[m + k] = amp * sin(theta);
     }
+    rc = inverse_dft_real(c, c + m, m, z, mem);
+    mem.release(c);
+    return rc;
 }
 
 /* One stream through the first-order recursive filter (w = 2). */
@@ -177,13 +271,12 @@ static void filter_part(double a_coef, uint64_t seed, uint64_t stream, size_t m,
     for (i = 1; i < m; ++i) z[i] = a * z[i - 1] + b * key_normal(key, (uint64_t)i);
 }
 
-static void make_part(int harmonic, double a_coef, double w, uint64_t seed, uint64_t stream,
-                      size_t m, double dx, double *z)
+static int make_part(int harmonic, double a_coef, double w, uint64_t seed, uint64_t stream,
+                     size_t m, double dx, double *z, Mem mem)
 {
-    if (harmonic)
-        harmonic_part(a_coef, w, seed, stream, m, dx, z);
-    else
-        filter_part(a_coef, seed, stream, m, dx, z);
+    if (harmonic) return harmonic_part(a_coef, w, seed, stream, m, dx, z, mem);
+    filter_part(a_coef, seed, stream, m, dx, z);
+    return ROAD_OK;
 }
 
 /* Both tracks with the coherence mixing of section 7. */
@@ -192,30 +285,31 @@ static int psd_tracks(int harmonic, double a_coef, double w, uint64_t seed, doub
 {
     double *common, c, wc, wo;
     size_t i;
+    int rc;
     if (coh == 0.0) {
-        make_part(harmonic, a_coef, w, seed, STREAM_LEFT, m, dx, left);
-        make_part(harmonic, a_coef, w, seed, STREAM_RIGHT, m, dx, right);
-        return ROAD_OK;
+        rc = make_part(harmonic, a_coef, w, seed, STREAM_LEFT, m, dx, left, mem);
+        return rc != ROAD_OK ? rc : make_part(harmonic, a_coef, w, seed, STREAM_RIGHT, m, dx, right, mem);
     }
     if (coh == 1.0) {
-        make_part(harmonic, a_coef, w, seed, STREAM_COMMON, m, dx, left);
+        rc = make_part(harmonic, a_coef, w, seed, STREAM_COMMON, m, dx, left, mem);
         for (i = 0; i < m; ++i) right[i] = left[i];
-        return ROAD_OK;
+        return rc;
     }
     common = alloc_doubles(mem, m);
     if (common == NULL) return ROAD_ENOMEM;
     c = sqrt(coh);
     wc = sqrt(c);
     wo = sqrt(1.0 - c);
-    make_part(harmonic, a_coef, w, seed, STREAM_COMMON, m, dx, common);
-    make_part(harmonic, a_coef, w, seed, STREAM_LEFT, m, dx, left);
-    make_part(harmonic, a_coef, w, seed, STREAM_RIGHT, m, dx, right);
-    for (i = 0; i < m; ++i) {
-        left[i] = wc * common[i] + wo * left[i];
-        right[i] = wc * common[i] + wo * right[i];
+    if ((rc = make_part(harmonic, a_coef, w, seed, STREAM_COMMON, m, dx, common, mem)) == ROAD_OK &&
+        (rc = make_part(harmonic, a_coef, w, seed, STREAM_LEFT, m, dx, left, mem)) == ROAD_OK &&
+        (rc = make_part(harmonic, a_coef, w, seed, STREAM_RIGHT, m, dx, right, mem)) == ROAD_OK) {
+        for (i = 0; i < m; ++i) {
+            left[i] = wc * common[i] + wo * left[i];
+            right[i] = wc * common[i] + wo * right[i];
+        }
     }
     mem.release(common);
-    return ROAD_OK;
+    return rc;
 }
 
 /* ---- road_build --------------------------------------------------------------------- */
@@ -364,6 +458,11 @@ static int build_psd(const RoadParams *p, RoadProfile *out, Mem mem, char *err,
                     "length/spacing gives %.0f samples; need 4 to %lu (length=%g, "
                     "spacing=%g)", m_real, (unsigned long)ROAD_MAX_SAMPLES, p->length,
                     p->spacing);
+    if (harmonic && m_real > (double)ROAD_MAX_HARMONIC_SAMPLES)
+        return fail(err, errlen, ROAD_EPARAM,
+                    "length/spacing gives %.0f samples; method 'harmonic' takes at most %lu "
+                    "(length=%g, spacing=%g: shorten the road or widen the spacing)", m_real,
+                    (unsigned long)ROAD_MAX_HARMONIC_SAMPLES, p->length, p->spacing);
     m = (size_t)m_real;
     nr = p->realizations;
     if (!(nr >= 1 && nr <= ROAD_MAX_REALIZATIONS))
@@ -658,6 +757,52 @@ static int parse_lines(FILE *f, const char *path, Rows *rows, Mem mem, char *err
     return ROAD_OK;
 }
 
+/* Open a table file for reading, regular files only: a FIFO (whose open would wait for a
+ * writer, forever), a directory, a device or a socket is refused, naming it. On POSIX the file
+ * is opened without blocking and checked on its descriptor (no race between check and open). */
+static FILE *open_regular(const char *path, int *rc, char *err, size_t errlen)
+{
+    struct stat st;
+    FILE *f;
+#if !defined(_WIN32)
+    int fd = open(path, O_RDONLY | O_NONBLOCK), flags;
+    if (fd < 0) {
+        *rc = fail(err, errlen, ROAD_EFILE, errno == ENOENT ? "table file not found: '%s'" :
+                   "table file '%s' cannot be opened (%s)", path, strerror(errno));
+        return NULL;
+    }
+    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        close(fd);
+        *rc = fail(err, errlen, ROAD_EFILE, "table file '%s' is not a regular file (a directory, "
+                   "named pipe, device or socket): give a CSV file", path);
+        return NULL;
+    }
+    flags = fcntl(fd, F_GETFL);
+    if (flags == -1 || fcntl(fd, F_SETFL, flags & ~O_NONBLOCK) == -1 ||
+        (f = fdopen(fd, "rb")) == NULL) {
+        close(fd);
+        *rc = fail(err, errlen, ROAD_EFILE, "table file '%s' cannot be opened", path);
+        return NULL;
+    }
+#else
+    if (stat(path, &st) != 0) {
+        *rc = fail(err, errlen, ROAD_EFILE, "table file not found: '%s'", path);
+        return NULL;
+    }
+    if ((st.st_mode & S_IFMT) != S_IFREG) {
+        *rc = fail(err, errlen, ROAD_EFILE, "table file '%s' is not a regular file (a directory, "
+                   "named pipe or device): give a CSV file", path);
+        return NULL;
+    }
+    f = fopen(path, "rb");
+    if (f == NULL) {
+        *rc = fail(err, errlen, ROAD_EFILE, "table file '%s' cannot be opened", path);
+        return NULL;
+    }
+#endif
+    return f;
+}
+
 int road_parse_table(const char *path, RoadTable *out, road_alloc_fn alloc,
                      road_free_fn free_fn, char *err, size_t errlen)
 {
@@ -672,8 +817,8 @@ int road_parse_table(const char *path, RoadTable *out, road_alloc_fn alloc,
     memset(out, 0, sizeof *out);
     out->free_fn = mem.release;
     if (path == NULL) return fail(err, errlen, ROAD_EFILE, "table file: no path given");
-    f = fopen(path, "rb");
-    if (f == NULL) return fail(err, errlen, ROAD_EFILE, "table file not found: '%s'", path);
+    f = open_regular(path, &rc, err, errlen);
+    if (f == NULL) return rc;
     rc = parse_lines(f, path, &rows, mem, err, errlen);
     fclose(f);
     if (rc == ROAD_OK) {

@@ -27,6 +27,9 @@ extern "C" {
 
 #define ROAD_ERRLEN 256            /* a sufficient size for error buffers */
 #define ROAD_MAX_SAMPLES 16777216  /* 2^24 */
+/* samples of a harmonic psd road: its inverse DFT (FFT, O(M log M)) works on 2^21 complex
+ * values and ~100 MB at this bound (0.3 s per track on one core) */
+#define ROAD_MAX_HARMONIC_SAMPLES 1048576  /* 2^20 */
 /* realizations of an averaged psd road; realizations x samples is bounded by
  * ROAD_MAX_SAMPLES too, so the work of one build stays bounded */
 #define ROAD_MAX_REALIZATIONS 1000
