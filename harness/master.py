@@ -31,6 +31,7 @@ initialization mode.
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -95,6 +96,7 @@ class Result:
     data: np.ndarray                                     # (n_steps + 1, n_names)
     static: dict[str, float] = field(default_factory=dict)
     extras: list["Result"] = field(default_factory=list)  # one per Extra: its recorded outputs
+    loop_seconds: float = 0.0     # wall time of the stepping loop alone (no setup, no initialization)
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
@@ -272,6 +274,7 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
         vals = out_port.read()
         data[0] = vals[:nr]
 
+        started = time.perf_counter()
         if lib is not None:
             from . import fast
             fast.loop(lib, inst, road_fmu, out_port, in_port, road_at.ports, links, records, data,
@@ -304,8 +307,9 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
                 rec[k + 1] = link.rec.read()
             vals = out_port.read()
             data[k + 1] = vals[:nr]
+        loop_seconds = time.perf_counter() - started
         extra_results = [Result(t, list(link.extra.record), rec) for link, rec in zip(links, records)]
-        return Result(t, names, data, static, extra_results)
+        return Result(t, names, data, static, extra_results, loop_seconds)
     finally:
         if own:
             inst.terminate()
