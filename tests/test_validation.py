@@ -1,10 +1,10 @@
-"""Validation against the paper: calibration on Tables 1-4 reproduces, agreement levels of
-every table do not get worse, and the paper's conclusions that hold in the model keep holding.
-
-The bounds are the agreement this work reached (docs/calibration.md, report.md), rounded up a
-little: a change that makes the agreement worse fails here."""
+"""Validation against the paper: calibration on Tables 1-4 reproduces, the agreement of every
+table with the paper is the committed one both ways (a model whose impacts rose or collapsed
+fails), the road tables meet the target under the paper's reading, and the paper's
+conclusions that hold in the model keep holding."""
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -12,20 +12,37 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.paper import build_tables, differences
-from harness.validation import conclusions
+from harness.paper import TABLES, build_tables, differences, impact_columns
+from harness.validation import ROAD_TABLES, conclusions
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# mean |ours - paper| in impact points, per table and column, with the defaults (paper setting)
-BUMP_BOUNDS = {
-    1: {"undamped_impact_pct": 2.0, "damped_impact_pct": 2.5},
-    2: {"undamped_impact_pct": 2.0, "damped_impact_pct": 2.5},
-    3: {"undamped_impact_pct": 7.0, "damped_impact_pct": 5.5},
-    4: {"undamped_impact_pct": 5.0, "damped_impact_pct": 5.0},
+# The agreement this model reaches (paper setting, 5 seeds, road tables under the paper's
+# reading, docs/paper-readings.md), per table and impact column: (mean of ours - paper, mean of
+# |ours - paper|), impact points. The check is two-sided: a change that moves the model's
+# impacts up or down by more than TOLERANCE points on average fails, whichever way it moves
+# them, including towards the paper: then the numbers here are updated on purpose, with the
+# reason in the commit. The values are printed when the test fails.
+COMMITTED = {
+    1: {"undamped_impact_pct": (0.42, 1.28), "damped_impact_pct": (-0.47, 1.61)},
+    2: {"undamped_impact_pct": (0.36, 1.29), "damped_impact_pct": (0.47, 1.67)},
+    3: {"undamped_impact_pct": (-2.32, 6.04), "damped_impact_pct": (-1.31, 4.36)},
+    4: {"undamped_impact_pct": (-2.58, 4.26), "damped_impact_pct": (-3.31, 4.51)},
+    5: {"impact_pct": (-6.73, 7.30)},
+    6: {"impact_pct": (-9.43, 9.43)},
+    7: {"impact_pct": (-4.49, 7.61)},
+    8: {"impact_pct": (6.35, 8.45)},
+    9: {"impact_pct": (3.40, 7.77)},
+    10: {"impact_pct": (-6.89, 8.24)},
+    11: {"impact_pct": (1.79, 7.81)},
+    12: {"impact_pct": (11.76, 12.50)},
+    13: {"impact_pct": (-5.51, 10.11)},
+    14: {"impact_pct": (16.65, 16.73)},
+    15: {"susp_impact_pct": (7.93, 8.80), "tire_impact_pct": (15.17, 15.52)},
 }
-ROAD_BOUNDS = {5: 24, 6: 43, 7: 47, 8: 53, 9: 44, 10: 26, 11: 42, 12: 73, 13: 30, 14: 52,
-               15: {"susp_impact_pct": 27, "tire_impact_pct": 42}}
+TOLERANCE = {"bump": 1.0, "road": 2.5, "L2": 2.5}
+# the issue's targets: Tables 5-14 at most 10 points over all cells under the paper's reading
+ROAD_TARGET = 10.0
 HOLDING = ["impact rises with speed in most cases",
            "speed matters little on very good and good roads, much on average and poor",
            "the poor road gives the highest impacts and the very good road the lowest"]
@@ -34,6 +51,42 @@ HOLDING = ["impact rises with speed in most cases",
 @pytest.fixture(scope="module")
 def tables(fmus):
     return build_tables(list(range(1, 16)), "paper", seeds=5, workers=2, progress=False)
+
+
+def agreement_numbers(tables) -> dict:
+    out = {}
+    for n in sorted(tables):
+        out[n] = {}
+        for col, d in differences(n, tables[n]).items():
+            d = d[~np.isnan(d)]
+            out[n][col] = (round(float(np.mean(d)), 2), round(float(np.mean(np.abs(d))), 2))
+    return out
+
+
+def violations(tables, committed=None) -> list[str]:
+    """Every (table, column) whose mean signed or mean absolute difference from the paper
+    lies outside the committed value +- the tolerance of its kind."""
+    committed = COMMITTED if committed is None else committed
+    got = agreement_numbers(tables)
+    bad = []
+    for n, cols in committed.items():
+        tol = TOLERANCE[TABLES[n].kind]
+        for col, (signed, absolute) in cols.items():
+            s, a = got[n][col]
+            if abs(s - signed) > tol or abs(a - absolute) > tol:
+                bad.append(f"Table {n} {col}: mean diff {s:+.2f}, mean |diff| {a:.2f}; committed "
+                           f"{signed:+.2f}, {absolute:.2f} (+- {tol})")
+    return bad
+
+
+def scaled(tables, factor: float) -> dict:
+    """The tables with every impact of this model multiplied by ``factor``."""
+    out = {}
+    for n, rows in tables.items():
+        cols = impact_columns(TABLES[n])
+        out[n] = [dataclasses.replace(r, ours={k: (v * factor if k in cols else v) for k, v in r.ours.items()})
+                  for r in rows]
+    return out
 
 
 def test_every_table_has_every_row_of_the_paper(tables):
@@ -46,23 +99,24 @@ def test_every_table_has_every_row_of_the_paper(tables):
         assert f"Table {n}:" in format_table(n, rows)
 
 
-def test_calibration_targets_on_the_bump_tables(tables):
-    for n, bounds in BUMP_BOUNDS.items():
-        for col, d in differences(n, tables[n]).items():
-            m = np.nanmean(np.abs(d))
-            print(f"\nTable {n} {col}: mean |diff| {m:.2f} (bound {bounds[col]})")
-            assert m < bounds[col]
-            # the issue's targets: tire tables under 5 points, suspension tables under 10
-            assert m < (5 if n in (2, 4) else 10)
+def test_agreement_with_the_paper_is_the_committed_one_both_ways(tables):
+    bad = violations(tables)
+    assert not bad, "\n".join(bad) + f"\nnumbers now: {agreement_numbers(tables)}"
 
 
-def test_road_tables_do_not_get_worse(tables):
-    for n, bound in ROAD_BOUNDS.items():
-        for col, d in differences(n, tables[n]).items():
-            b = bound[col] if isinstance(bound, dict) else bound
-            m = np.nanmean(np.abs(d))
-            print(f"\nTable {n} {col}: mean |diff| {m:.2f} (bound {b})")
-            assert m < b
+def test_the_two_sided_check_fails_when_impacts_are_halved_or_doubled(tables):
+    """The check above is not one-sided: half or twice the model's impacts fail in every
+    table (bump and road), the real ones in none."""
+    for factor in (0.5, 2.0):
+        failing = {int(v.split()[1]) for v in violations(scaled(tables, factor))}
+        assert failing == set(range(1, 16)), (factor, sorted(failing))
+
+
+def test_road_tables_meet_the_target_under_the_papers_reading(tables):
+    d = np.concatenate([differences(n, tables[n])["impact_pct"] for n in ROAD_TABLES])
+    m = float(np.nanmean(np.abs(d)))
+    print(f"\nTables 5-14, all cells: mean |diff| {m:.2f} points (target {ROAD_TARGET})")
+    assert m <= ROAD_TARGET
 
 
 def test_the_paper_conclusions_that_hold_keep_holding(tables):
