@@ -1,7 +1,7 @@
 """The binaries of every platform an FMU ships (build_fmu.py --platforms, docs/platforms.md):
 each exports exactly the FMI 2.0 co-simulation functions, links only the C runtime, and
-fmpy sees the platforms; the aarch64 Linux binary runs under qemu-user and gives the
-numbers of the native one.
+fmpy sees the platforms; the aarch64 Linux binary runs under qemu-user and the Windows one
+under wine, and both give the numbers of the native one.
 
 The export tables are read with lief (PE, Mach-O, ELF; a library we did not write). The
 cross-compiled FMUs need the ziglang package (extra "cross"): without it those tests skip
@@ -10,6 +10,7 @@ and only the machine's own linux64 binaries are checked.
 from __future__ import annotations
 
 import importlib.util
+import os
 import re
 import shutil
 import subprocess
@@ -178,23 +179,39 @@ def test_cross_fmus_still_validate(cross_fmus):
         assert validate_fmu(str(fmu)) == [], model
 
 
-def qemu_aarch64() -> tuple[str, Path] | None:
+def qemu_aarch64() -> list[str] | None:
+    """The command prefix that runs an aarch64 Linux program here, if there is one."""
     exe = shutil.which("qemu-aarch64") or shutil.which("qemu-aarch64-static")
     sysroot = Path("/usr/aarch64-linux-gnu")  # Debian's libc6-arm64-cross
     if exe and (sysroot / "lib" / "ld-linux-aarch64.so.1").exists():
-        return exe, sysroot
+        return [exe, "-L", str(sysroot)]
     return None
 
 
+def wine64() -> list[str] | None:
+    """The command prefix that runs a Windows x86_64 program here (Debian's wine64), if any."""
+    exe = shutil.which("wine64") or next((p for p in ("/usr/lib/wine/wine64",) if Path(p).exists()), None)
+    return [exe] if exe else None
+
+
+RUNNERS = {  # platform -> (zig target of the master, how to run it, why it may be missing)
+    "aarch64-linux": ("aarch64-linux-gnu", qemu_aarch64,
+                      "needs qemu-user and an aarch64 glibc (apt-get install qemu-user libc6-arm64-cross)"),
+    "win64": ("x86_64-windows-gnu", wine64, "needs wine (apt-get install wine64)"),
+}
+
+
 @need_zig
-@pytest.mark.skipif(qemu_aarch64() is None,
-                    reason="needs qemu-user and an aarch64 glibc (apt-get install qemu-user "
-                           "libc6-arm64-cross)")
-def test_aarch64_binary_runs_under_qemu_like_the_native_one(cross_fmus, tmp_path):
-    """One small C master (tests/cdriver/fmi2_run.c), compiled natively and for aarch64, runs
-    H20_44 over a 1 cm road step for 1 s: the aarch64 binary gives the native numbers."""
+@pytest.mark.parametrize("plat", list(RUNNERS))
+def test_cross_binary_runs_like_the_native_one(cross_fmus, plat, tmp_path):
+    """One small C master (tests/cdriver/fmi2_run.c), compiled natively and for the other
+    platform, runs H20_44 over a 1 cm road step for 1 s: the other platform's binary, run
+    under qemu-user (aarch64) or wine (win64), gives the native numbers."""
     import xml.etree.ElementTree as ET
-    exe, sysroot = qemu_aarch64()
+    target, runner, why = RUNNERS[plat]
+    prefix = runner()
+    if prefix is None:
+        pytest.skip(why)
     model = "H20_44"
     with zipfile.ZipFile(cross_fmus[model]) as z:
         md = ET.fromstring(z.read("modelDescription.xml"))
@@ -204,17 +221,20 @@ def test_aarch64_binary_runs_under_qemu_like_the_native_one(cross_fmus, tmp_path
             vr["body.pitch"]]
     src = HERE / "cdriver" / "fmi2_run.c"
     inc = f"-I{build_fmu.fmi_headers()}"
-    native, arm = tmp_path / "run-native", tmp_path / "run-aarch64"
-    zig = build_fmu.zig_cc()[0]
+    native = tmp_path / "run-native"
+    other = tmp_path / ("run.exe" if plat == "win64" else "run-other")
     subprocess.run(["cc", "-O1", inc, str(src), "-o", str(native), "-ldl"], check=True)
-    subprocess.run([*zig, "-target", "aarch64-linux-gnu", "-O1", inc, str(src), "-o", str(arm)],
-                   check=True, cwd=tmp_path)
+    subprocess.run([*build_fmu.zig_cc()[0], "-target", target, "-O1", inc, str(src), "-o",
+                    str(other)], check=True, cwd=tmp_path)
     ref = subprocess.run([str(native), str(binary(cross_fmus[model], model, "linux64", tmp_path)),
                           *args], capture_output=True, text=True, timeout=60)
     assert ref.returncode == 0, ref.stderr
-    lib = binary(cross_fmus[model], model, "aarch64-linux", tmp_path)
-    res = subprocess.run([exe, "-L", str(sysroot), str(arm), str(lib), *args],
-                         capture_output=True, text=True, timeout=120)
+    lib = binary(cross_fmus[model], model, plat, tmp_path)
+    env = dict(os.environ)
+    if plat == "win64":  # a wine prefix kept between runs (its first start takes ~20 s)
+        env.update(WINEPREFIX=str(build_fmu.ROOT / "build" / "wine-prefix"), WINEDEBUG="-all")
+    res = subprocess.run([*prefix, str(other), str(lib), *args], capture_output=True, text=True,
+                         timeout=300, env=env)
     assert res.returncode == 0, res.stderr
     a = [float(x) for x in res.stdout.split()]
     b = [float(x) for x in ref.stdout.split()]

@@ -1,18 +1,30 @@
 /* A minimal FMI 2.0 co-simulation master for tests/test_platforms.py: it loads an FMU's
  * shared library, runs it with constant inputs and prints outputs, so that the same
- * program, compiled for another architecture, runs a cross-compiled binary (under qemu).
+ * program, compiled for another platform, runs a cross-compiled binary (under qemu-user or
+ * wine).
  *
  *   fmi2_run LIBRARY GUID STEPS STEPSIZE [VR=VALUE ...] [VR ...]
  *
  * VR=VALUE sets a Real input (before initialization and before every step); a bare VR is
  * a Real output printed after the last step, one per line, with 17 significant digits. */
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
+
+#ifdef _WIN32
+#include <windows.h>
+static void *open_library(const char *path) { return (void *)LoadLibraryA(path); }
+static void *symbol(void *lib, const char *name) { return (void *)GetProcAddress((HMODULE)lib, name); }
+static const char *load_error(void) { return "LoadLibrary failed"; }
+#else
+#include <dlfcn.h>
+static void *open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void *symbol(void *lib, const char *name) { return dlsym(lib, name); }
+static const char *load_error(void) { return dlerror(); }
+#endif
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                    fmi2String category, fmi2String message, ...) {
@@ -26,7 +38,7 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 }
 
 static void *need(void *lib, const char *name) {
-    void *f = dlsym(lib, name);
+    void *f = symbol(lib, name);
     if (!f) { fprintf(stderr, "fmi2_run: %s not exported\n", name); exit(2); }
     return f;
 }
@@ -36,8 +48,8 @@ static void *need(void *lib, const char *name) {
 
 int main(int argc, char **argv) {
     if (argc < 5) { fprintf(stderr, "usage: fmi2_run LIBRARY GUID STEPS STEPSIZE [VR=VALUE] [VR]\n"); return 1; }
-    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "fmi2_run: %s\n", dlerror()); return 2; }
+    void *lib = open_library(argv[1]);
+    if (!lib) { fprintf(stderr, "fmi2_run: %s: %s\n", argv[1], load_error()); return 2; }
     fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)need(lib, "fmi2Instantiate");
     fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)need(lib, "fmi2SetupExperiment");
     fmi2EnterInitializationModeTYPE *enter = (fmi2EnterInitializationModeTYPE *)need(lib, "fmi2EnterInitializationMode");
