@@ -229,18 +229,18 @@ def generate_xml(spec: ModelSpec, source_files: list[str]) -> str:
         out.append("    </ScalarVariable>")
     out.append("  </ModelVariables>")
     index = {v.name: k for k, v in enumerate(ordered, start=1)}
-    outputs = []
-    for v in ordered:
-        if v.causality == "output":
-            deps = spec.dependencies(v)
-            attr = "" if deps is None else f' dependencies="{" ".join(str(index[n]) for n in deps)}"'
-            outputs.append(f'      <Unknown index="{index[v.name]}"{attr}/>')
+
+    def unknown(v: Var, deps: list[str] | None) -> str:
+        attr = "" if deps is None else \
+            f' dependencies="{" ".join(str(i) for i in sorted(index[n] for n in deps))}"'
+        return f'      <Unknown index="{index[v.name]}"{attr}/>'
+
+    outputs = [unknown(v, spec.dependencies(v)) for v in ordered if v.causality == "output"]
     # outputs and calculated parameters computed in initialization (constants are not)
-    initial = [index[v.name] for v in ordered if v.initial == "calculated"
-               and v.causality in ("output", "calculatedParameter")]
+    initial = [unknown(v, spec.initial_dependencies(v)) for v in ordered
+               if v.initial == "calculated" and v.causality in ("output", "calculatedParameter")]
     out += ["  <ModelStructure>", "    <Outputs>", *outputs,
-            "    </Outputs>", "    <InitialUnknowns>",
-            *[f'      <Unknown index="{i}"/>' for i in initial],
+            "    </Outputs>", "    <InitialUnknowns>", *initial,
             "    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(out)
 

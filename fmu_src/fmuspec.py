@@ -81,6 +81,9 @@ class Var:
     # '*' standing for any characters, all else literal; None = on every input (FMI's
     # default), () = on none (the output follows the inputs only through the state).
     depends: tuple[str, ...] | None = None
+    # The same in Initialization Mode (<InitialUnknowns>), for outputs and calculated
+    # parameters; the parameters are always added (None = on every known).
+    depends_initial: tuple[str, ...] | None = None
     display_unit: str | None = None  # a key of DISPLAY_UNITS[unit]
 
     def __post_init__(self):
@@ -98,6 +101,9 @@ class Var:
                              f"unit {self.unit!r} in fmuspec.DISPLAY_UNITS")
         if self.depends is not None and self.causality != "output":
             raise ValueError(f"{self.name}: only outputs declare dependencies on inputs")
+        if self.depends_initial is not None and self.causality not in ("output", "calculatedParameter"):
+            raise ValueError(f"{self.name}: only outputs and calculated parameters declare "
+                             "initialization dependencies")
 
     @property
     def initial(self) -> str | None:
@@ -133,6 +139,7 @@ class ModelSpec:
             raise ValueError(f"{self.identifier}: duplicate variable names {sorted(dup)}")
         for v in self.variables:
             self.dependencies(v)  # every pattern must name an input
+            self.initial_dependencies(v)
             if v.display_unit is None and v.type == "Real":
                 v.display_unit = default_display_unit(v.name, v.unit)
 
@@ -140,11 +147,22 @@ class ModelSpec:
         """The inputs `output` depends on directly (its `depends` patterns matched against the
         model's inputs), None for every input. A pattern that matches no input is an error
         (a misspelt name would silently drop a dependency)."""
-        if output.depends is None:
+        return self._match(output, output.depends)
+
+    def initial_dependencies(self, unknown: Var) -> list[str] | None:
+        """The knowns `unknown` depends on in Initialization Mode: the inputs its
+        `depends_initial` patterns match and every parameter; None for every known."""
+        inputs = self._match(unknown, unknown.depends_initial)
+        if inputs is None:
+            return None
+        return [v.name for v in self.variables if v.name in inputs or v.causality == "parameter"]
+
+    def _match(self, output: Var, patterns) -> list[str] | None:
+        if patterns is None:
             return None
         inputs = [v.name for v in self.variables if v.causality == "input"]
         out = set()
-        for pattern in output.depends:
+        for pattern in patterns:
             rx = re.compile(".*".join(re.escape(part) for part in pattern.split("*")))
             hits = {n for n in inputs if rx.fullmatch(n)}
             if not hits:

@@ -1,6 +1,6 @@
 """What an importer reads from the model descriptions (docs/interface.md): the outputs'
-direct dependencies on the inputs, measured on the binaries; no false algebraic loop in
-truck + road, the true one in truck + road + bridge; the structure constants; a description
+direct dependencies on the inputs, at communication points and in initialization, measured on
+the binaries; no false algebraic loop in truck + road, the true one in truck + road + bridge; the structure constants; a description
 and a unit for every variable; display units."""
 from __future__ import annotations
 
@@ -14,19 +14,22 @@ MODELS = ["H20_44", "HS20_44", "RoadProfile", "Bridge"]
 TRUCKS = ["H20_44", "HS20_44"]
 
 
-def declared(md) -> dict[str, set[str]]:
-    """output name -> the inputs it depends on directly, as the XML says."""
+def declared(md, initial=False) -> dict[str, set[str]]:
+    """output (or, in initialization, initial unknown) name -> the inputs it depends on
+    directly, as the XML says (the parameters an initial unknown lists left out)."""
     inputs = {v.name for v in md.modelVariables if v.causality == "input"}
     out = {}
-    for u in md.outputs:
+    for u in (md.initialUnknowns if initial else md.outputs):
         deps = u.dependencies
-        out[u.variable.name] = inputs if deps is None else {d.name for d in deps}
+        out[u.variable.name] = inputs if deps is None else {d.name for d in deps} & inputs
     return out
 
 
-def measured(fmu_path, parameters: dict, inputs: dict, delta: dict) -> dict[str, set[str]]:
+def measured(fmu_path, parameters: dict, inputs: dict, delta, initial=False) -> dict[str, set[str]]:
     """output name -> the inputs whose change alone (no step) changes it: each input in turn is
-    moved by delta(name) after some steps, the outputs read again, the input put back."""
+    moved by delta(name) after some steps, the outputs read again, the input put back. With
+    initial, the same in Initialization Mode over the initial unknowns (outputs and
+    calculated parameters, which the FMU computes there from the current values)."""
     md = read_model_description(str(fmu_path))
     unzip = extract(str(fmu_path))
     try:
@@ -41,10 +44,13 @@ def measured(fmu_path, parameters: dict, inputs: dict, delta: dict) -> dict[str,
             setter([vr[name]], [value])
         for name, value in inputs.items():
             fmu.setReal([vr[name]], [value])
-        fmu.exitInitializationMode()
-        for k in range(10):
-            fmu.doStep(k * 0.005, 0.005)
-        outs = [u.variable for u in md.outputs if u.variable.variability != "constant"]
+        if initial:
+            outs = [u.variable for u in md.initialUnknowns]
+        else:
+            fmu.exitInitializationMode()
+            for k in range(10):
+                fmu.doStep(k * 0.005, 0.005)
+            outs = [u.variable for u in md.outputs if u.variable.variability != "constant"]
         getters = {"Real": fmu.getReal, "Boolean": fmu.getBoolean, "Integer": fmu.getInteger}
 
         def read():
@@ -59,17 +65,19 @@ def measured(fmu_path, parameters: dict, inputs: dict, delta: dict) -> dict[str,
                     found[out_name].add(name)
             fmu.setReal([vr[name]], [value])
             assert read() == base  # outputs follow the inputs back: nothing was stepped
-        fmu.terminate()
+        if not initial:
+            fmu.terminate()
         fmu.freeInstance()
         return found
     finally:
         shutil.rmtree(unzip, ignore_errors=True)
 
 
-def check(fmu_path, parameters, inputs, delta, exact=True):
+def check(fmu_path, parameters, inputs, delta, exact=True, initial=False):
     md = read_model_description(str(fmu_path))
     assert set(inputs) == {v.name for v in md.modelVariables if v.causality == "input"}
-    decl, meas = declared(md), measured(fmu_path, parameters, inputs, delta)
+    decl = declared(md, initial)
+    meas = measured(fmu_path, parameters, inputs, delta, initial)
     for name, found in meas.items():
         # never less than the binary does (an importer would miss a real loop) ...
         assert found <= decl[name], f"{name} follows {sorted(found - decl[name])} undeclared"
@@ -99,13 +107,14 @@ def test_road_dependencies_are_the_measured_feedthrough(fmus):
 
 
 def bridge_inputs():
-    inputs = {f"wheel[{i}].x": 2.0 + 2.1 * i for i in range(1, 11)}  # all on the 25 m span
+    # all on the 25 m span, none at a node of the first 10 modes
+    inputs = {f"wheel[{i}].x": 1.7 + 2.13 * i for i in range(1, 11)}
     inputs.update({f"wheel[{i}].force": 40e3 + 1e3 * i for i in range(1, 11)})
     return inputs
 
 
 def bridge_delta(name):
-    return 0.3 if name.endswith(".x") else 10e3
+    return 0.23 if name.endswith(".x") else 10e3
 
 
 def test_bridge_dependencies_are_the_measured_feedthrough(fmus):
@@ -119,14 +128,14 @@ def test_bridge_dependencies_are_the_measured_feedthrough(fmus):
     assert meas["midspan.moment"] == set()
 
 
-def loops(fmus, with_bridge: bool) -> list[list[str]]:
+def loops(fmus, with_bridge: bool, initial: bool = False) -> list[list[str]]:
     """Algebraic loops of truck + road (+ bridge) wired as docs/interface.md says: the cycles
     of the graph input -> output (declared dependencies) and output -> input (connections)."""
     mds = {m: read_model_description(str(fmus[m])) for m in ("HS20_44", "RoadProfile", "Bridge")}
     edges: dict[str, set[str]] = {}
     members = ["HS20_44", "RoadProfile"] + (["Bridge"] if with_bridge else [])
     for m in members:
-        for out, deps in declared(mds[m]).items():
+        for out, deps in declared(mds[m], initial).items():
             for d in deps:
                 edges.setdefault(f"{m}.{d}", set()).add(f"{m}.{out}")
 
@@ -157,9 +166,10 @@ def loops(fmus, with_bridge: bool) -> list[list[str]]:
     return found
 
 
-def test_no_false_loop_through_the_road_and_the_true_one_through_the_deck(fmus):
-    assert loops(fmus, with_bridge=False) == []
-    cycles = loops(fmus, with_bridge=True)
+@pytest.mark.parametrize("initial", [False, True], ids=["step", "initialization"])
+def test_no_false_loop_through_the_road_and_the_true_one_through_the_deck(fmus, initial):
+    assert loops(fmus, with_bridge=False, initial=initial) == []
+    cycles = loops(fmus, with_bridge=True, initial=initial)
     assert cycles
     for c in cycles:
         kinds = {n.split(".", 1)[0] + "." + n.rsplit(".", 1)[1] for n in c}
@@ -239,3 +249,35 @@ def test_a_dependency_pattern_must_name_an_input():
                   sources=[])
     with pytest.raises(ValueError, match="only outputs"):
         Var("p", "Real", "parameter", "fixed", 1.0, depends=())
+
+
+@pytest.mark.parametrize("model", TRUCKS)
+def test_truck_initial_dependencies_are_the_measured_ones(fmus, model):
+    """In initialization the truck settles at rest on all its wheels' surfaces: the forces and
+    displacements may follow every wheel's heights (declared; statics decides which really
+    do), the positions, rates, friction forces and flat-road statics follow none."""
+    md = read_model_description(str(fmus[model]))
+    inputs = {v.name: 0.0 for v in md.modelVariables if v.causality == "input"}
+    inputs["speed"] = 20.0
+    # 2 cm up under one wheel: the truck tilts onto it
+    decl, meas = check(fmus[model], {}, inputs, lambda n: 5.0 if n == "speed" else 0.02,
+                       exact=False, initial=True)
+    zs = {n for n in inputs if n != "speed"}
+    assert decl["wheel[1].tireForce"] == zs
+    assert {"wheel[1].zRoad", "wheel[2].zDeck", "wheel[3].zRoad"} <= meas["wheel[1].tireForce"]
+    for name in ("wheel[1].x", "wheel[1].tireForceStatic", "axle[1].vz", "wheel[2].frictionForce"):
+        assert meas[name] == decl[name] == set(), name
+
+
+def test_road_and_bridge_initial_dependencies_are_the_measured_ones(fmus):
+    inputs = {f"wheel[{i}].x": 20.0 + 1.3 * i for i in range(1, 11)}
+    decl, meas = check(fmus["RoadProfile"], {}, inputs, lambda n: 0.37, initial=True)
+    assert meas["wheel[4].z"] == {"wheel[4].x"} and meas["roughnessUsed"] == set()
+    # staticStart: the deck starts deflected under the initial loads, its modes too (the
+    # modes not kept, 11 to 50 here, stay 0: declared for any value of modes)
+    params = {"staticStart": True, "staticCorrection": True}
+    decl, meas = check(fmus["Bridge"], params, bridge_inputs(), bridge_delta, exact=False,
+                       initial=True)
+    for name in ("mode[1].q", "mode[2].q", "wheel[3].zDeck", "midspan.moment"):
+        assert meas[name] == decl[name] == set(bridge_inputs()), name
+    assert meas["mode[11].q"] == set() and meas["mode[1].omega"] == decl["mode[1].omega"] == set()

@@ -57,23 +57,27 @@ out = dict(type="Real", causality="output", variability="continuous")
 # <ModelStructure>: the deck outputs follow the wheel positions at once, and with
 # staticCorrection also every wheel force (the static beam solution of the current loads);
 # the declaration holds for every parameter value, so it is the staticCorrection one. The
-# modal coordinates follow the inputs only through the state.
+# modal coordinates follow the inputs only through the state, except in initialization
+# (staticStart: static equilibrium under the initial loads).
 LOADS = ("wheel[*].x", "wheel[*].force")
 OUTPUTS = (
     _family(N_WHEELS, "wheel[{i}].zDeck", unit="m",
             description="deck vertical displacement under the wheel, upward positive, 0 off the "
-                        "span (connect it to the truck's wheel[i].zDeck)", depends=LOADS, **out)
+                        "span (connect it to the truck's wheel[i].zDeck)",
+            depends=LOADS, depends_initial=LOADS, **out)
     + [Var("midspan.deflection", unit="m", description="deflection at mid-span, downward positive",
-           depends=LOADS, **out),
+           depends=LOADS, depends_initial=LOADS, **out),
        Var("midspan.moment", unit="N.m", description="bending moment at mid-span, sagging positive",
-           depends=LOADS, **out)]
+           depends=LOADS, depends_initial=LOADS, **out)]
     + _family(MAX_MODES, "mode[{i}].q", unit="m",
               description="modal coordinate: the mode's mid-amplitude deflection, downward "
-                          "positive (0 for modes not kept)", depends=(), **out)
+                          "positive (0 for modes not kept)", depends=(),
+              depends_initial=LOADS, **out)
 )
 
 CALCULATED = _family(MAX_MODES, "mode[{i}].omega", type="Real", causality="calculatedParameter",
                      variability="fixed", unit="rad/s",
+                     depends_initial=(),
                      description="natural circular frequency (n pi / span)^2 sqrt(EI / m) "
                                  "(0 for modes not kept)")
 

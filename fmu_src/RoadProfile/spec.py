@@ -43,19 +43,21 @@ variables = [
 ]
 variables += [Var(f"wheel[{i}].x", "Real", "input", "continuous", 0.0, "m",
                   "road position of the wheel's contact point") for i in range(1, N_WHEELS + 1)]
-# each output follows its own wheel's position at once (<ModelStructure>)
+# each output follows its own wheel's position at once, in initialization too (<ModelStructure>)
 variables += [Var(f"wheel[{i}].z", "Real", "output", "continuous", None, "m",
                   "elevation of the wheel's track at wheel[i].x, upward positive",
-                  depends=(f"wheel[{i}].x",))
+                  depends=(f"wheel[{i}].x",), depends_initial=(f"wheel[{i}].x",))
               for i in range(1, N_WHEELS + 1)]
 variables += [Var(f"wheel[{i}].dzdx", "Real", "output", "continuous", None, "1",
                   "slope of the track at wheel[i].x (times speed: the rate of wheel[i].z)",
-                  depends=(f"wheel[{i}].x",))
+                  depends=(f"wheel[{i}].x",), depends_initial=(f"wheel[{i}].x",))
               for i in range(1, N_WHEELS + 1)]
 variables += [Var("roughnessUsed", "Real", "calculatedParameter", "fixed", None, "m3",
-                  "roughness coefficient A of each realization of the profile (psd)"),
+                  "roughness coefficient A of each realization of the profile (psd)",
+                  depends_initial=()),
               Var("roughnessOfMean", "Real", "calculatedParameter", "fixed", None, "m3",
-                  "roughness coefficient of the profile driven: roughnessUsed / realizations (psd)")]
+                  "roughness coefficient of the profile driven: roughnessUsed / realizations (psd)",
+                  depends_initial=())]
 
 MODEL = ModelSpec(
     identifier="RoadProfile",

@@ -113,6 +113,14 @@ def truck_model(identifier: str, description: str, n_axles: int, bodies: list[st
           Var("nWheels", "Integer", "output", "constant", nw,
               description="number of wheels, wheel[1] to wheel[nWheels], axle by axle from the front")]
     v = [replace(x, depends=feedthrough(x.name)) if x.causality == "output" else x for x in v]
+    # in initialization the truck settles at rest in static equilibrium on all its wheels'
+    # surfaces, so the forces and displacements may follow every wheel's z... inputs (some do
+    # not, as statics decides; declaring them is safe); the positions, the velocities and rates
+    # (0), the friction forces (relaxed) and the flat-road calculated parameters follow none
+    at_rest = r"wheel\[\d+\]\.x|.*(vz|Rate|frictionForce)"
+    v = [replace(x, depends_initial=() if x.causality == "calculatedParameter"
+                 or re.fullmatch(at_rest, x.name) else ("wheel[*].z*",))
+         if x.initial == "calculated" else x for x in v]
     return ModelSpec(
         identifier=identifier,
         description=description,
