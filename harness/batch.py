@@ -11,6 +11,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from .cases import Case, CaseResult, run_case
+from .common import InputError
 
 
 class Progress:
@@ -52,7 +53,7 @@ def run_cases(cases: list[Case], workers: int | None = None, progress: bool | No
     unique = list(dict.fromkeys(cases))
     workers = default_workers() if workers is None else workers
     if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+        raise InputError(f"workers must be >= 1, got {workers}")
     bar = Progress(len(unique), label, enabled=progress)
     results: dict[Case, CaseResult] = {}
     if executor is not None:

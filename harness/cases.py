@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .common import InputError
 from .fmu import FMUInstance
 from .master import Speed, fmu_path, run, wheel_count
 
@@ -132,12 +133,12 @@ def road_case(truck: str, speed: float, road_class: str, seed: int, setting: str
     (a sensitivity study; 1 is the paper's A); ``average`` and ``realizations``: see the
     module's docstring (``realizations`` is ignored for ``average="none"``)."""
     if road_class not in ROAD_CLASSES:
-        raise ValueError(f"unknown road class {road_class!r}; expected one of {', '.join(ROAD_CLASSES)}")
+        raise InputError(f"unknown road class {road_class!r}; expected one of {', '.join(ROAD_CLASSES)}")
     if average not in AVERAGES:
-        raise ValueError(f"average must be one of {', '.join(AVERAGES)}, got {average!r}")
+        raise InputError(f"average must be one of {', '.join(AVERAGES)}, got {average!r}")
     if average != "none" and (isinstance(realizations, bool) or not isinstance(realizations, int)
                               or realizations < 1):
-        raise ValueError(f"realizations must be an integer >= 1, got {realizations!r}")
+        raise InputError(f"realizations must be an integer >= 1, got {realizations!r}")
     s = SETTINGS[setting]
     p = {"dampingRatio": 0.1, "solverStep": s["solverStep"], **(params or {})}
     start = -wheel_offsets(truck, p).min()  # last axle at the start of the profile
@@ -197,7 +198,7 @@ def mean_history(runs):
 def _run_response_average(case: Case, outputs: list[str] | None = None, engine: str | None = None):
     """The mean force history of the runs on realizations 0 .. N-1 of the case's road."""
     if case.road_params.get("kind") != "psd":
-        raise ValueError("average='response' needs a psd road (it averages over its seeds)")
+        raise InputError("average='response' needs a psd road (it averages over its seeds)")
     return mean_history(_run_once(sub, outputs, engine) for sub in realization_cases(case))
 
 

@@ -19,68 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import ROOT, TRUCKS
-from . import master
+from . import TRUCKS
 from .cases import (AVERAGES, FT, KIP, MPH, PAPER_REALIZATIONS, QUANTITIES, ROAD_CLASSES,
                     SETTINGS, bump_case, make_case, road_case, run_case, wheel_offsets)
 from .paper import PAPER_AVERAGE
-from .fmu import FMUError
+from roadgen import ProfileError
+
+from .common import UserError, check_writable, ensure_fmus, nonnegative, parse_assignments, positive
 from .master import ENGINE_ENV, ENGINES
-
-
-class UserError(Exception):
-    """A problem with what the user asked for: reported in one line."""
-
-
-def ensure_fmus(names=("H20_44", "HS20_44", "RoadProfile")):
-    """Build missing FMUs when the source tree is here (an editable install)."""
-    fmu_dir = Path(master.FMU_DIR)
-    missing = [n for n in names if not (fmu_dir / f"{n}.fmu").exists()]
-    if not missing:
-        return
-    builder = ROOT / "build_fmu.py"
-    if not builder.exists() or fmu_dir != (ROOT / "build" / "fmus").resolve():
-        raise UserError(f"FMU not found: {fmu_dir / (missing[0] + '.fmu')}; build it with "
-                        "python build_fmu.py")
-    sys.path.insert(0, str(ROOT))
-    import build_fmu
-    build_fmu.main(list(missing))
-
-
-def parse_assignments(items, what) -> dict:
-    out = {}
-    for item in items or []:
-        if "=" not in item:
-            raise UserError(f"{what} {item!r}: expected NAME=VALUE")
-        k, v = item.split("=", 1)
-        try:
-            out[k] = float(v) if k not in ("kind", "roadClass", "method", "file") else v
-        except ValueError:
-            out[k] = v
-        if k == "seed":
-            out[k] = int(float(v))
-    return out
-
-
-def number(name, minimum=0.0, strict=True):
-    """argparse type: a finite number > minimum (or >= with strict=False), named in errors."""
-    def conv(text):
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not np.isfinite(v) or (v <= minimum if strict else v < minimum):
-            raise argparse.ArgumentTypeError(f"{name} must be {'>' if strict else '>='} {minimum:g}, got {text}")
-        return v
-    return conv
-
-
-def positive(name):
-    return number(name)
-
-
-def nonnegative(name):
-    return number(name, strict=False)
 
 
 def read_speed_profile(path) -> tuple:
@@ -105,15 +51,6 @@ def read_speed_profile(path) -> tuple:
     if any(not np.isfinite(v) or v < 0 for _, v in rows):
         raise UserError(f"{path}: speeds must be finite and >= 0")
     return tuple(rows)
-
-
-def write_atomic(path: Path, text: str):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w", newline="") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 # ---- run ---------------------------------------------------------------------------------
@@ -184,10 +121,7 @@ def cmd_run(a) -> int:
             print(f"{j + 1:>5} {q:>11} {res.axle_static[q][j] / 1e3:10.3f} {res.axle_max[q][j] / 1e3:10.3f} "
                   f"{res.axle_max[q][j] / KIP:9.3f} {res.impact(q, j + 1):9.2f}")
     if a.out:
-        h = res.history
-        lines = [",".join(["time"] + h.names)]
-        lines += [",".join(repr(float(v)) for v in row) for row in np.column_stack([h.t, h.data])]
-        write_atomic(Path(a.out), "\n".join(lines) + "\n")
+        res.history.to_csv(a.out)
         print(f"histories: {a.out}")
     return 0
 
@@ -338,7 +272,7 @@ def main(argv=None) -> int:
     try:
         ensure_fmus()
         return a.func(a)
-    except (UserError, FMUError, ValueError, FileNotFoundError, KeyError) as exc:
+    except (UserError, ProfileError) as exc:  # the project's own; anything else is a bug
         msg = str(exc).strip("'\"")
         print(f"truck-impact: error: {msg}", file=sys.stderr)
         return 2

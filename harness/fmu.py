@@ -17,8 +17,22 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2Real, fmi2ValueReference, fmi2Integer, fmi2Boolean, calloc, free)
 
 
-class FMUError(RuntimeError):
+from .common import InputError, UserError, unknown_name
+
+
+class FMUError(UserError, RuntimeError):
     """An FMU call failed; the message carries what the FMU logged."""
+
+
+class FMUNotFound(FMUError, FileNotFoundError):
+    """No FMU at the path given."""
+
+
+class UnknownVariable(InputError, KeyError):
+    """A variable name the FMU does not have; the message suggests the close ones."""
+
+    def __str__(self):
+        return str(self.args[0])
 
 
 _extracted: dict[str, tuple[str, object]] = {}
@@ -29,7 +43,7 @@ def load(path: str | Path):
     """Extract an FMU once per process; returns (unzip dir, model description)."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"FMU not found: {path}")
+        raise FMUNotFound(f"FMU not found: {path}")
     key = f"{path.resolve()}:{path.stat().st_mtime_ns}"
     with _lock:
         if key not in _extracted:
@@ -100,19 +114,24 @@ class FMUInstance:
         try:
             return self.vars[name]
         except KeyError:
-            raise KeyError(f"{self.path.name} has no variable {name!r}") from None
+            raise UnknownVariable(unknown_name(self.path.name, name, self.vars)) from None
 
     def set(self, values: dict):
         """Set variables by name (Real, Integer, Boolean, String)."""
         for name, value in values.items():
             v = self.variable(name)
             vr = [v.valueReference]
+            if v.type in ("Real", "Integer", "Enumeration"):
+                try:
+                    number = float(value)
+                except (TypeError, ValueError):
+                    raise InputError(f"{self.path.name}: {name} is a {v.type}; got {value!r}") from None
             if v.type == "Real":
-                self._call(f"set {name}", self._fmu.setReal, vr, [float(value)])
+                self._call(f"set {name}", self._fmu.setReal, vr, [number])
             elif v.type in ("Integer", "Enumeration"):
-                if isinstance(value, float) and not value.is_integer():
-                    raise ValueError(f"{name} is an Integer; got {value}")
-                self._call(f"set {name}", self._fmu.setInteger, vr, [int(value)])
+                if not number.is_integer():
+                    raise InputError(f"{self.path.name}: {name} is an Integer; got {value!r}")
+                self._call(f"set {name}", self._fmu.setInteger, vr, [int(number)])
             elif v.type == "Boolean":
                 self._call(f"set {name}", self._fmu.setBoolean, vr, [bool(value)])
             else:

@@ -38,7 +38,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import FMU_DIR
+from .common import InputError, csv_text, fmu_dir, write_atomic
 from .fmu import FMUError, FMUInstance
 
 RoadFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -49,7 +49,7 @@ def fmu_path(name: str | Path) -> Path:
     p = Path(name)
     if p.suffix == ".fmu":
         return p
-    return FMU_DIR / f"{name}.fmu"
+    return fmu_dir() / f"{name}.fmu"
 
 
 def wheel_count(inst: FMUInstance) -> int:
@@ -57,7 +57,7 @@ def wheel_count(inst: FMUInstance) -> int:
     while f"wheel[{n + 1}].zRoad" in inst.vars:
         n += 1
     if n == 0:
-        raise ValueError(f"{inst.path.name} is not a truck FMU: it has no wheel[1].zRoad input")
+        raise InputError(f"{inst.path.name} is not a truck FMU: it has no wheel[1].zRoad input")
     return n
 
 
@@ -70,10 +70,10 @@ class Speed:
         else:
             t, v = (np.asarray(a, float) for a in speed)
             if t.ndim != 1 or t.shape != v.shape or len(t) < 1 or np.any(np.diff(t) <= 0):
-                raise ValueError("speed table: times must increase strictly, one speed per time")
+                raise InputError("speed table: times must increase strictly, one speed per time")
             self.t, self.v = t, v
         if not np.all(np.isfinite(self.v)):
-            raise ValueError("speed must be finite")
+            raise InputError("speed must be finite")
 
         self.constant = float(self.v[0]) if len(self.v) == 1 else None
 
@@ -103,6 +103,16 @@ class Result:
             return self.data[:, self.names.index(name)]
         except ValueError:
             raise KeyError(f"{name!r} was not recorded; recorded: {', '.join(self.names)}") from None
+
+    def to_csv(self, path: str | Path, what: str = "--out") -> Path:
+        """The histories as CSV, written whole or not at all: time, every recorded name, then
+        each extra FMU's recorded outputs; every value exactly (``repr`` of the float)."""
+        names, columns = ["time"] + list(self.names), [self.t, self.data]
+        for extra in self.extras:
+            names += extra.names
+            columns.append(extra.data)
+        write_atomic(Path(path), csv_text(names, columns), what)
+        return Path(path)
 
 
 def default_outputs(n_wheels: int) -> list[str]:
@@ -195,7 +205,7 @@ def _engine(engine: str | None, road, truck_path: Path):
     if engine is None:
         engine = os.environ.get(ENGINE_ENV) or "fast"
     if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}"
+        raise InputError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}"
                          + (f" (from {ENGINE_ENV})" if engine == os.environ.get(ENGINE_ENV) else ""))
     if engine == "python" or not isinstance(road, FMUInstance):
         return None
@@ -222,13 +232,13 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
     """
     lib = _engine(engine, road, truck_instance.path if truck_instance else fmu_path(truck))
     if rate not in RATES:
-        raise ValueError(f"rate must be 'secant' or 'slope', got {rate!r}")
+        raise InputError(f"rate must be 'secant' or 'slope', got {rate!r}")
     if order not in ORDERS:
-        raise ValueError(f"order must be one of {', '.join(ORDERS)}, got {order!r}")
+        raise InputError(f"order must be one of {', '.join(ORDERS)}, got {order!r}")
     if not (dt > 0) or not np.isfinite(dt):
-        raise ValueError(f"communication step must be > 0, got {dt}")
+        raise InputError(f"communication step must be > 0, got {dt}")
     if not (t_end > 0) or not np.isfinite(t_end):
-        raise ValueError(f"run time must be > 0, got {t_end}")
+        raise InputError(f"run time must be > 0, got {t_end}")
     speed = speed if isinstance(speed, Speed) else Speed(speed)
     own = truck_instance is None
     inst = truck_instance or FMUInstance(fmu_path(truck), "truck", params)

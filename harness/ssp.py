@@ -30,7 +30,8 @@ import numpy as np
 from . import TRUCKS
 from .cases import (FT, MPH, ROAD_CLASSES, SETTINGS, Case, bump_case, make_case, road_case,
                     wheel_offsets)
-from .cli import UserError, ensure_fmus, nonnegative, parse_assignments, positive, write_atomic
+from .common import (InputError, csv_text, ensure_fmus, nonnegative, parse_assignments, positive, unknown_name,
+                     write_atomic)
 from .master import default_outputs, fmu_path
 
 NS = {
@@ -67,7 +68,7 @@ def _literal(var, value) -> tuple[str, str]:
         return "Real", repr(float(value))
     if var.type in ("Integer", "Enumeration"):
         if float(value) != int(float(value)):
-            raise ValueError(f"{var.name} is an Integer; got {value}")
+            raise InputError(f"{var.name} is an Integer; got {value}")
         return "Integer", str(int(float(value)))
     if var.type == "Boolean":
         if isinstance(value, str):
@@ -96,7 +97,7 @@ class Component:
         if self.params:
             unknown = [n for n in self.params if n not in vars_]
             if unknown:
-                raise ValueError(f"{self.fmu.name} has no variable {unknown[0]!r}")
+                raise InputError(unknown_name(self.fmu.name, unknown[0], vars_))
             pv = _el(_el(_el(c, "ssd:ParameterBindings"), "ssd:ParameterBinding"), "ssd:ParameterValues")
             ps = _el(pv, "ssv:ParameterSet", version="1.0", name=f"{self.name}Parameters")
             plist = _el(ps, "ssv:Parameters")
@@ -114,7 +115,7 @@ def system_components(case: Case, bridge: dict | None = None) -> tuple[list, lis
     nw = sum(1 for n in _variables(truck_fmu) if n.endswith(".zRoad"))
     wheels = range(1, nw + 1)
     if getattr(case, "speed_table", ()):
-        raise ValueError("an SSP holds start values: a speed that varies in time cannot be given")
+        raise InputError("an SSP holds start values: a speed that varies in time cannot be given")
     inputs = ("zRoad",) if bridge is None else ("zRoad", "zDeck")
     truck_conns = [f"wheel[{i}].{q}" for q in ("x",) + inputs + TRUCK_RECORDED for i in wheels]
     truck = Component("truck", truck_fmu, truck_conns,
@@ -172,7 +173,7 @@ def write_ssp(case: Case, path: str | Path, bridge: dict | None = None) -> Path:
     text = system_description(case, bridge)
     errors = schema_errors(text)
     if errors:
-        raise ValueError("the SSD does not follow the SSP 1.0 schema: " + "; ".join(errors[:3]))
+        raise InputError("the SSD does not follow the SSP 1.0 schema: " + "; ".join(errors[:3]))
     components, _ = system_components(case, bridge)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
@@ -291,7 +292,7 @@ def input_table(case: Case) -> tuple[list[str], np.ndarray]:
     speed, wheel[i].x (road FMU inputs) and wheel[i].zRoad (truck inputs; from roadgen,
     odd wheels on the left track). Constant speed: x = startPosition + offset + v t."""
     if getattr(case, "speed_table", ()):
-        raise ValueError("the input CSV is written for a constant speed")
+        raise InputError("the input CSV is written for a constant speed")
     offsets = wheel_offsets(case.truck, case.truck_params)
     prof = road_profile(case.road_params)
     n = int(round(case.t_end / case.dt))
@@ -306,8 +307,7 @@ def input_table(case: Case) -> tuple[list[str], np.ndarray]:
 
 def write_input_csv(case: Case, path: str | Path) -> Path:
     names, rows = input_table(case)
-    lines = [",".join(names)] + [",".join(repr(float(v)) for v in row) for row in rows]
-    write_atomic(Path(path), "\n".join(lines) + "\n")
+    write_atomic(Path(path), csv_text(names, [rows]), "--input-csv")
     return Path(path)
 
 
@@ -337,7 +337,7 @@ def case_from_args(a, length: float | None = None) -> Case:
         truck["dampingRatio"] = a.damping
     speed = a.speed or (a.mph * MPH if a.mph else None)
     if speed is None:
-        raise ValueError("give the speed with --speed (m/s) or --mph")
+        raise InputError("give the speed with --speed (m/s) or --mph")
     dt = a.dt or SETTINGS[a.setting]["dt"]
     truck.setdefault("solverStep", min(SETTINGS[a.setting]["solverStep"], dt))
     if a.road == "bump":
@@ -348,7 +348,7 @@ def case_from_args(a, length: float | None = None) -> Case:
         return make_case(a.truck, speed, {"kind": "flat", **road_set}, truck, (length or 100.0) / speed, dt)
     iso = len(a.road_class) == 1
     if a.road_class not in ROAD_CLASSES and not iso:
-        raise ValueError(f"unknown road class {a.road_class!r}; expected one of "
+        raise InputError(f"unknown road class {a.road_class!r}; expected one of "
                         f"{', '.join(ROAD_CLASSES)} or an ISO 8608 class A-H")
     c = road_case(a.truck, speed, "good" if iso else a.road_class, a.seed, a.setting, truck, a.method)
     return make_case(a.truck, speed, {**c.road_params, "roadClass": a.road_class, **road_set},
@@ -403,7 +403,7 @@ def fmpy_commands(case: Case, input_csv: str | Path, prefix: str = "fmpy") -> li
 def cmd_ssp(a) -> int:
     import shlex
     if not a.out and not a.input_csv:
-        raise ValueError("give --out FILE.ssp and/or --input-csv FILE.csv")
+        raise InputError("give --out FILE.ssp and/or --input-csv FILE.csv")
     ensure_fmus(("H20_44", "HS20_44", "RoadProfile", "Bridge"))
     if a.bridge:
         case, bridge = bridge_case(a)
@@ -448,23 +448,9 @@ def cmd_bridge(a) -> int:
         print(f"{'deflection mm':<16} {dyn[0] * 1e3:12.4f} {ref[0] * 1e3:12.4f} {dyn[0] / ref[0]:14.4f}  {label}")
         print(f"{'moment kN.m':<16} {dyn[1] / 1e3:12.2f} {ref[1] / 1e3:12.2f} {dyn[1] / ref[1]:14.4f}  {label}")
     if a.out:
-        cols = [res.truck.t, res.bridge.data, res.truck.data]
-        names = ["time"] + res.bridge.names + res.truck.names
-        lines = [",".join(names)] + [",".join(repr(float(v)) for v in row) for row in np.column_stack(cols)]
-        write_atomic(Path(a.out), "\n".join(lines) + "\n")
+        res.truck.to_csv(a.out)   # time, the truck's histories, then the bridge's
         print(f"histories: {a.out}")
     return 0
-
-
-def _one_line_errors(cmd):
-    """harness.cli.main reports ValueError in one line (UserError too, unless cli runs as
-    __main__, where its UserError is another class)."""
-    def run(a):
-        try:
-            return cmd(a)
-        except UserError as exc:
-            raise ValueError(str(exc)) from None
-    return run
 
 
 def add_subcommands(sub):
@@ -478,7 +464,7 @@ def add_subcommands(sub):
     add_bridge_options(s)
     s.add_argument("--out", help="the .ssp to write")
     s.add_argument("--input-csv", help="also write the inputs for fmpy simulate --input-file")
-    s.set_defaults(func=_one_line_errors(cmd_ssp))
+    s.set_defaults(func=cmd_ssp)
 
     b = sub.add_parser("bridge", help="truck + road + bridge FMU: the bridge's dynamic amplification "
                        "of mid-span deflection and moment")
@@ -487,7 +473,7 @@ def add_subcommands(sub):
     b.add_argument("--crawl", type=positive("--crawl"), help="also run the crossing at this crawl "
                    "speed (m/s) as a reference")
     b.add_argument("--out", help="write the mid-span and force histories to this CSV")
-    b.set_defaults(func=_one_line_errors(cmd_bridge))
+    b.set_defaults(func=cmd_bridge)
 
 
 __all__ = ["write_ssp", "fmpy_commands", "system_description", "schema_errors", "run_libcosim", "fmpy_parameter_set",

@@ -22,10 +22,13 @@ maxima as JSON; the wall time of the run in the worker, the worker, and when it 
 """
 from __future__ import annotations
 
+import functools
 import json
 import sqlite3
 import time
 from pathlib import Path
+
+from .common import UserError
 
 MAX_AXLES = 3
 QUANTITIES = ("tire", "suspension")
@@ -65,22 +68,70 @@ RESULT_COLUMNS = [
 COLUMNS = ["run_id"] + [c for c, _ in LABEL_COLUMNS + RESULT_COLUMNS]
 
 
+class StoreError(UserError):
+    """A result store that cannot be used: not SQLite, another program's database, damaged,
+    not writable. The message names the file."""
+
+
+def _sqlite_errors(method):
+    """SQLite's errors (a damaged page met in a query, a locked or read-only file) as a
+    :class:`StoreError` naming the store."""
+    @functools.wraps(method)
+    def wrapped(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except sqlite3.Error as exc:
+            raise StoreError(f"result store {self.path}: {exc}") from None
+    return wrapped
+
+
 class Store:
     """A sweep's SQLite result store (created on first use)."""
 
     def __init__(self, path: str | Path, readonly: bool = False):
         self.path = Path(path)
+        if self.path.is_dir():
+            raise StoreError(f"result store {self.path}: is a directory")
+        if readonly and not self.path.is_file():
+            raise StoreError(f"result store not found: {self.path}")
+        if readonly and self.path.stat().st_size == 0:
+            raise StoreError(f"result store {self.path}: empty file, not a result store")
+        self.db = None
+        try:
+            self._open(readonly)
+        except BaseException:
+            if self.db is not None:
+                self.db.close()
+            raise
+
+    @_sqlite_errors
+    def _open(self, readonly: bool):
+        existed = self.path.is_file() and self.path.stat().st_size > 0
         if readonly:
-            if not self.path.is_file():
-                raise FileNotFoundError(f"result store not found: {self.path}")
             self.db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, timeout=30)
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self.db = sqlite3.connect(self.path, timeout=30)
+        if existed:
+            self._check()
+        if not readonly:
             self.db.execute("PRAGMA journal_mode = WAL")
             self.db.execute("PRAGMA synchronous = NORMAL")
             self._create()
         self.db.row_factory = sqlite3.Row
+
+    def _check(self):
+        """An existing file: SQLite, undamaged (quick_check), and a result store."""
+        try:
+            tables = {r[0] for r in self.db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            bad = [r[0] for r in self.db.execute("PRAGMA quick_check")][:3]
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"result store {self.path}: not a usable SQLite database ({exc})") from None
+        if bad != ["ok"]:
+            raise StoreError(f"result store {self.path}: damaged ({'; '.join(map(str, bad))})")
+        if not {"meta", "runs"} <= tables:
+            raise StoreError(f"result store {self.path}: a SQLite database but not a result store "
+                             f"(tables: {', '.join(sorted(tables)) or 'none'})")
 
     def _create(self):
         cols = ",\n  ".join([f"{c} {t}" for c, t in LABEL_COLUMNS + RESULT_COLUMNS])
@@ -92,10 +143,11 @@ class Store:
                             "runs INTEGER NOT NULL, started_at TEXT NOT NULL)")
         version = self.db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0]
         if version != SCHEMA_VERSION:
-            raise ValueError(f"{self.path}: result store schema {version}, this version reads {SCHEMA_VERSION}")
+            raise StoreError(f"{self.path}: result store schema {version}, this version reads {SCHEMA_VERSION}")
 
     def close(self):
-        self.db.close()
+        if self.db is not None:
+            self.db.close()
 
     def __enter__(self):
         return self
@@ -104,11 +156,13 @@ class Store:
         self.close()
 
     # ---- writing ----------------------------------------------------------------------
+    @_sqlite_errors
     def record_sweep(self, name: str, spec: dict, runs: int):
         with self.db:
             self.db.execute("INSERT OR REPLACE INTO sweeps VALUES (?, ?, ?, ?)",
                             (name, json.dumps(spec, sort_keys=True), runs, now()))
 
+    @_sqlite_errors
     def add(self, rows: list[dict], replace_failed: bool = False) -> int:
         """Store finished runs in one transaction; a run id already stored is kept as it is
         (or, with ``replace_failed``, replaced when it had failed). Returns rows written."""
@@ -128,6 +182,7 @@ class Store:
         return self.db.total_changes - before
 
     # ---- reading ----------------------------------------------------------------------
+    @_sqlite_errors
     def ids(self, status: str | None = None) -> set[str]:
         if status is None:
             cur = self.db.execute("SELECT run_id FROM runs")
@@ -135,9 +190,11 @@ class Store:
             cur = self.db.execute("SELECT run_id FROM runs WHERE status = ?", (status,))
         return {r[0] for r in cur}
 
+    @_sqlite_errors
     def counts(self) -> dict[str, int]:
         return {r[0]: r[1] for r in self.db.execute("SELECT status, COUNT(*) FROM runs GROUP BY status")}
 
+    @_sqlite_errors
     def rows(self, where: str = "", args: tuple = ()) -> list[sqlite3.Row]:
         return self.db.execute(f"SELECT * FROM runs {where} ORDER BY run_id", args).fetchall()
 
@@ -146,4 +203,4 @@ def now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
-__all__ = ["Store", "COLUMNS", "MAX_AXLES", "QUANTITIES"]
+__all__ = ["Store", "StoreError", "COLUMNS", "MAX_AXLES", "QUANTITIES"]

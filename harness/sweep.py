@@ -45,6 +45,7 @@ from .batch import Progress, default_workers
 from .cases import (AVERAGES, FT, MPH, PAPER_REALIZATIONS, QUANTITIES, ROAD_CLASSES, SETTINGS, Case,
                     CaseResult, bump_case, make_case, mean_history, realization_cases, reduce_forces,
                     road_case)
+from .common import InputError, fmu_dir, write_atomic
 from .fmu import FMUError, FMUInstance, load
 from .master import Speed, run, wheel_count
 from .store import MAX_AXLES, Store
@@ -79,9 +80,9 @@ def load_spec(path: str | Path) -> dict:
             import tomllib
             spec = tomllib.loads(text)
     except ValueError as exc:  # tomllib.TOMLDecodeError and json.JSONDecodeError are ValueErrors
-        raise ValueError(f"{p}: {exc}") from None
+        raise InputError(f"{p}: {exc}") from None
     if not isinstance(spec, dict):
-        raise ValueError(f"{p}: a sweep is a table of keys")
+        raise InputError(f"{p}: a sweep is a table of keys")
     spec.setdefault("name", p.stem)
     return spec
 
@@ -98,31 +99,31 @@ def parse_seeds(value) -> list[int]:
             try:
                 out += list(range(int(a), int(b) + 1)) if sep else [int(part)]
             except ValueError:
-                raise ValueError(f"seeds: expected a list, 'FIRST-LAST' or 'A,B,C', got {value!r}") from None
+                raise InputError(f"seeds: expected a list, 'FIRST-LAST' or 'A,B,C', got {value!r}") from None
         value = out
     if not isinstance(value, list) or not value or not all(isinstance(s, int) and not isinstance(s, bool)
                                                            for s in value):
-        raise ValueError(f"seeds: expected a non-empty list of integers or 'FIRST-LAST', got {value!r}")
+        raise InputError(f"seeds: expected a non-empty list of integers or 'FIRST-LAST', got {value!r}")
     return list(dict.fromkeys(value))
 
 
 def _numbers(name, value, minimum=None, strict=False) -> list[float]:
     values = value if isinstance(value, list) else [value]
     if not values:
-        raise ValueError(f"{name}: empty list")
+        raise InputError(f"{name}: empty list")
     out = []
     for v in values:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ValueError(f"{name}: expected numbers, got {v!r}")
+            raise InputError(f"{name}: expected numbers, got {v!r}")
         if minimum is not None and (v <= minimum if strict else v < minimum):
-            raise ValueError(f"{name}: {v} must be {'>' if strict else '>='} {minimum}")
+            raise InputError(f"{name}: {v} must be {'>' if strict else '>='} {minimum}")
         out.append(float(v))
     return list(dict.fromkeys(out))
 
 
 def _number(name, value, minimum=0.0, strict=True) -> float:
     if isinstance(value, list):
-        raise ValueError(f"{name}: expected one number, got a list")
+        raise InputError(f"{name}: expected one number, got a list")
     return _numbers(name, value, minimum, strict)[0]
 
 
@@ -130,11 +131,11 @@ def _parameter(name: str) -> tuple[str, str]:
     """(model, variable): ``road.NAME`` is a road FMU parameter, anything else the truck's."""
     if name.startswith("road."):
         if name[5:] in ROAD_SET_BY_SWEEP:
-            raise ValueError(f"parameter {name}: is set by the sweep's roads (kind, classes, method, seeds)")
+            raise InputError(f"parameter {name}: is set by the sweep's roads (kind, classes, method, seeds)")
         return ROAD, name[5:]
     if name in DERIVED:
         alt = DERIVED[name]
-        raise ValueError(f"parameter {name}: " + (f"give it as the sweep key '{alt}'" if alt else
+        raise InputError(f"parameter {name}: " + (f"give it as the sweep key '{alt}'" if alt else
                                                   "is set by the harness (last axle at the road's start)"))
     return "truck", name
 
@@ -144,10 +145,10 @@ def _check_parameter(name, trucks, fmu_dir, real_only=False) -> list[str]:
     for m in ([ROAD] if model == ROAD else trucks):
         v = _variables(fmu_dir, m).get(var)
         if v is None or v.causality != "parameter":
-            raise ValueError(f"{m} has no parameter {var!r}" + ("" if model == ROAD else
+            raise InputError(f"{m} has no parameter {var!r}" + ("" if model == ROAD else
                              " (restrict it with trucks = [...])"))
         if real_only and v.type != "Real":
-            raise ValueError(f"{name}: only Real parameters can be sampled ({m}: {v.type})")
+            raise InputError(f"{name}: only Real parameters can be sampled ({m}: {v.type})")
     return trucks
 
 
@@ -156,7 +157,7 @@ def _trucks_of(name, entry, trucks) -> list[str]:
     if only is None:
         return list(trucks)
     if not isinstance(only, list) or not set(only) <= set(trucks):
-        raise ValueError(f"{name}: trucks = {only!r} must be a list of the sweep's trucks {list(trucks)}")
+        raise InputError(f"{name}: trucks = {only!r} must be a list of the sweep's trucks {list(trucks)}")
     return list(only)
 
 
@@ -166,28 +167,28 @@ def normalize(spec: dict, fmu_dir: Path | None = None) -> dict:
     fmu_dir = Path(fmu_dir) if fmu_dir else _fmu_dir()
     unknown = set(spec) - SPEC_KEYS
     if unknown:
-        raise ValueError(f"unknown sweep key(s): {', '.join(sorted(unknown))} (known: {', '.join(sorted(SPEC_KEYS))})")
+        raise InputError(f"unknown sweep key(s): {', '.join(sorted(unknown))} (known: {', '.join(sorted(SPEC_KEYS))})")
     out: dict = {"name": str(spec.get("name") or "sweep")}
     trucks = spec.get("trucks")
     if isinstance(trucks, str):
         trucks = [trucks]
     if not trucks or not isinstance(trucks, list) or any(t not in TRUCKS for t in trucks):
-        raise ValueError(f"trucks: expected a list of {', '.join(TRUCKS)}, got {trucks!r}")
+        raise InputError(f"trucks: expected a list of {', '.join(TRUCKS)}, got {trucks!r}")
     out["trucks"] = list(dict.fromkeys(trucks))
     setting = spec.get("setting", "paper")
     if setting not in SETTINGS:
-        raise ValueError(f"setting: expected one of {', '.join(SETTINGS)}, got {setting!r}")
+        raise InputError(f"setting: expected one of {', '.join(SETTINGS)}, got {setting!r}")
     out["setting"] = setting
 
     roads = spec.get("roads")
     if not roads or not isinstance(roads, list):
-        raise ValueError("roads: give at least one road, e.g. [[roads]] kind = \"psd\" classes = [\"good\"]")
+        raise InputError("roads: give at least one road, e.g. [[roads]] kind = \"psd\" classes = [\"good\"]")
     out["roads"] = []
     for k, r in enumerate(roads):
         if not isinstance(r, dict) or r.get("kind") not in ROAD_KINDS:
-            raise ValueError(f"roads[{k}]: expected a table with kind = one of {', '.join(ROAD_KINDS)}")
+            raise InputError(f"roads[{k}]: expected a table with kind = one of {', '.join(ROAD_KINDS)}")
         if set(r) - ROAD_KEYS:
-            raise ValueError(f"roads[{k}]: unknown key(s) {', '.join(sorted(set(r) - ROAD_KEYS))}")
+            raise InputError(f"roads[{k}]: unknown key(s) {', '.join(sorted(set(r) - ROAD_KEYS))}")
         road = {"kind": r["kind"], "set": dict(r.get("set") or {})}
         for name in road["set"]:
             _check_parameter("road." + name, out["trucks"], fmu_dir)
@@ -196,32 +197,32 @@ def normalize(spec: dict, fmu_dir: Path | None = None) -> dict:
             classes = [classes] if isinstance(classes, str) else classes
             bad = [c for c in classes if c not in ROAD_CLASSES + ISO_CLASSES]
             if not classes or bad:
-                raise ValueError(f"roads[{k}].classes: expected some of {', '.join(ROAD_CLASSES)} or ISO 8608 "
+                raise InputError(f"roads[{k}].classes: expected some of {', '.join(ROAD_CLASSES)} or ISO 8608 "
                                  f"A-H, got {r.get('classes')!r}")
             road["classes"] = list(dict.fromkeys(classes))
             road["method"] = r.get("method", "filter")
             if road["method"] not in ("filter", "harmonic"):
-                raise ValueError(f"roads[{k}].method: filter or harmonic, got {road['method']!r}")
+                raise InputError(f"roads[{k}].method: filter or harmonic, got {road['method']!r}")
             road["average"] = r.get("average", "none")
             if road["average"] not in AVERAGES:
-                raise ValueError(f"roads[{k}].average: one of {', '.join(AVERAGES)}, got {road['average']!r}")
+                raise InputError(f"roads[{k}].average: one of {', '.join(AVERAGES)}, got {road['average']!r}")
             if road["average"] != "none":
                 n = r.get("realizations", PAPER_REALIZATIONS)
                 if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-                    raise ValueError(f"roads[{k}].realizations: an integer >= 1, got {n!r}")
+                    raise InputError(f"roads[{k}].realizations: an integer >= 1, got {n!r}")
                 road["realizations"] = n
             elif "realizations" in r:
-                raise ValueError(f"roads[{k}].realizations: only with average = profile or response")
+                raise InputError(f"roads[{k}].realizations: only with average = profile or response")
         elif r["kind"] == "bump" and r.get("height") is not None:
             road["height"] = _number(f"roads[{k}].height", r["height"])
         out["roads"].append(road)
     if any(r["kind"] == "psd" for r in out["roads"]):
         if "seeds" not in spec:
-            raise ValueError("seeds: a psd road needs seeds, e.g. seeds = \"1-25\"")
+            raise InputError("seeds: a psd road needs seeds, e.g. seeds = \"1-25\"")
         out["seeds"] = parse_seeds(spec["seeds"])
 
     if ("speeds_mph" in spec) == ("speeds_ms" in spec):
-        raise ValueError("speeds: give exactly one of speeds_mph (mph) or speeds_ms (m/s)")
+        raise InputError("speeds: give exactly one of speeds_mph (mph) or speeds_ms (m/s)")
     unit = "speeds_mph" if "speeds_mph" in spec else "speeds_ms"
     out[unit] = _numbers(unit, spec[unit], 0.0, strict=True)
     out["damping"] = _numbers("damping", spec.get("damping", [0.1]), 0.0)
@@ -235,20 +236,20 @@ def normalize(spec: dict, fmu_dir: Path | None = None) -> dict:
         values = entry.get("values") if isinstance(entry, dict) else entry
         values = values if isinstance(values, list) else [values]
         if not values or any(isinstance(v, (dict, list)) for v in values):
-            raise ValueError(f"params.{name}: expected a value or a list of values")
+            raise InputError(f"params.{name}: expected a value or a list of values")
         only = _check_parameter(name, _trucks_of(name, entry, out["trucks"]), fmu_dir)
         out["params"][name] = {"values": list(dict.fromkeys(values)), "trucks": only}
 
     out["scatter"] = {}
     for name, entry in (spec.get("scatter") or {}).items():
         if name in out["params"]:
-            raise ValueError(f"scatter.{name}: also in params")
+            raise InputError(f"scatter.{name}: also in params")
         out["scatter"][name] = _distribution(name, entry, out["trucks"], fmu_dir)
     if out["scatter"]:
         out["samples"] = int(_number("samples", spec.get("samples", 1), 1, strict=False))
         out["scatter_seed"] = int(_number("scatter_seed", spec.get("scatter_seed", 0), 0, strict=False))
     elif "samples" in spec or "scatter_seed" in spec:
-        raise ValueError("samples / scatter_seed without any [scatter] parameter")
+        raise InputError("samples / scatter_seed without any [scatter] parameter")
     return out
 
 
@@ -256,19 +257,19 @@ def _distribution(name, entry, trucks, fmu_dir) -> dict:
     """uniform: ``rel`` (+-fraction about the FMU's value) or ``low`` / ``high``; normal:
     ``rel_std`` (fraction of the FMU's value) or ``std``, about ``mean`` (the FMU's value)."""
     if not isinstance(entry, dict) or entry.get("dist") not in ("uniform", "normal"):
-        raise ValueError(f"scatter.{name}: expected a table with dist = \"uniform\" or \"normal\"")
+        raise InputError(f"scatter.{name}: expected a table with dist = \"uniform\" or \"normal\"")
     keys = set(entry) - {"dist", "trucks"}
     allowed = {"uniform": [{"rel"}, {"low", "high"}], "normal": [{"rel_std"}, {"std"}, {"mean", "std"},
                                                                    {"mean", "rel_std"}]}[entry["dist"]]
     if keys not in allowed:
-        raise ValueError(f"scatter.{name}: {entry['dist']} takes " +
+        raise InputError(f"scatter.{name}: {entry['dist']} takes " +
                          " or ".join("+".join(sorted(a)) for a in allowed) + f", got {', '.join(sorted(keys)) or 'nothing'}")
     d = {"dist": entry["dist"], "trucks": _check_parameter(name, _trucks_of(name, entry, trucks), fmu_dir, True)}
     for k in sorted(keys):
         d[k] = _number(f"scatter.{name}.{k}", entry[k], None if k in ("mean", "low", "high") else 0.0,
                        strict=k == "rel")
     if "low" in d and not d["low"] < d["high"]:
-        raise ValueError(f"scatter.{name}: low must be < high")
+        raise InputError(f"scatter.{name}: low must be < high")
     return d
 
 
@@ -292,8 +293,7 @@ class Run:
 
 
 def _fmu_dir() -> Path:
-    from . import master
-    return Path(master.FMU_DIR)  # read at call time: tests may point the harness at another build
+    return fmu_dir()
 
 
 def _variables(fmu_dir: Path, model: str) -> dict:
@@ -467,7 +467,7 @@ class Runner:
         extra = [f.name for f in dataclasses.fields(case)
                  if f.name not in self.FIELDS and getattr(case, f.name) != f.default]
         if extra:
-            raise ValueError(f"the sweep runner does not know the case field(s) {', '.join(extra)}")
+            raise InputError(f"the sweep runner does not know the case field(s) {', '.join(extra)}")
         if case.response_runs == 1:
             return reduce_forces(case, *self._history(case))
         # average = response: the mean force history, as run_case
@@ -490,7 +490,7 @@ def result_columns(res: CaseResult) -> dict:
     """A CaseResult as store columns: per axle maxima, statics, impacts; wheels as JSON."""
     n = len(res.axle_max["tire"])
     if n > MAX_AXLES:
-        raise ValueError(f"{res.case.truck} has {n} axles; the store holds {MAX_AXLES}")
+        raise InputError(f"{res.case.truck} has {n} axles; the store holds {MAX_AXLES}")
     row = {"n_axles": n, "wheels": json.dumps({q: {"max": res.wheel_max[q].tolist(),
                                                    "static": res.wheel_static[q].tolist()} for q in QUANTITIES})}
     for q in QUANTITIES:
@@ -768,7 +768,7 @@ def summarize(store: str | Path, characteristic: float = 0.95) -> list[dict]:
     standard deviation (n - 1), 5/50/95 % quantiles (numpy's linear interpolation) and the
     characteristic value, the ``characteristic`` quantile (0.95: exceeded by 5 % of crossings)."""
     if not 0 < characteristic < 1:
-        raise ValueError(f"characteristic quantile must be in (0, 1), got {characteristic}")
+        raise InputError(f"characteristic quantile must be in (0, 1), got {characteristic}")
     with Store(store, readonly=True) as db:
         rows = db.rows()
     groups: dict[str, list] = {}
@@ -833,7 +833,7 @@ def plot_summary(stats: list[dict], out_dir: str | Path) -> list[Path]:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise ValueError("plots need matplotlib (pip install 'truck-impact[plot]')") from None
+        raise InputError("plots need matplotlib (pip install 'truck-impact[plot]')") from None
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files = []
@@ -931,7 +931,7 @@ def spec_from_args(a) -> dict:
     for item in a.set or []:
         name, sep, values = item.partition("=")
         if not sep:
-            raise ValueError(f"--set {item!r}: expected NAME=VALUE[,VALUE...]")
+            raise InputError(f"--set {item!r}: expected NAME=VALUE[,VALUE...]")
         spec.setdefault("params", {})[name] = [_value(v) for v in values.split(",")]
     for name, dist in a.scatter or []:
         spec.setdefault("scatter", {})[name] = dist
@@ -942,7 +942,7 @@ def spec_from_args(a) -> dict:
 def cmd_sweep(a) -> int:
     spec = spec_from_args(a)
     if a.chunk is not None and a.chunk < 1:
-        raise ValueError(f"--chunk must be >= 1, got {a.chunk}")
+        raise InputError(f"--chunk must be >= 1, got {a.chunk}")
     fmu_dir = Path(a.fmu_dir).resolve() if a.fmu_dir else None
     if a.dry_run:
         norm = normalize(spec, fmu_dir)
@@ -974,7 +974,6 @@ def cmd_summarize(a) -> int:
     stats = summarize(a.store, a.characteristic)
     text = format_summary(stats, "csv" if a.csv else "markdown", a.characteristic)
     if a.out:
-        from .cli import write_atomic
         write_atomic(Path(a.out), text)
         print(f"summary: {a.out}")
     else:

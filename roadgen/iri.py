@@ -3,6 +3,8 @@ import math
 
 import numpy as np
 
+from .errors import ProfileError
+
 #: Golden-car parameters per unit sprung mass: tyre k1, suspension k2 (1/s^2), damper c
 #: (1/s), unsprung/sprung mass ratio mu.
 GOLDEN_CAR = {"k1": 653.0, "k2": 63.3, "c": 6.0, "mu": 0.15}
@@ -28,13 +30,13 @@ def iri(z, spacing):
 
     z = np.asarray(z, dtype=float)
     if not (math.isfinite(spacing) and spacing > 0):
-        raise ValueError(f"spacing must be finite and > 0, got {spacing!r}")
+        raise ProfileError(f"spacing must be finite and > 0, got {spacing!r}")
     if not np.isfinite(z).all():
-        raise ValueError("iri: non-finite elevation")
+        raise ProfileError("iri: non-finite elevation")
     k = max(1, math.floor(IRI_BASE / spacing + 0.5))
     start = math.floor(IRI_START / spacing + 0.5)
     if len(z) <= max(start, k) + 1:
-        raise ValueError(f"iri: profile of {len(z)} samples at {spacing} m is shorter than"
+        raise ProfileError(f"iri: profile of {len(z)} samples at {spacing} m is shorter than"
                          f" the {IRI_START} m start plus the {k * spacing} m base")
     slope = (z[k:] - z[:-k]) / (k * spacing)
     f, g = golden_car_model()

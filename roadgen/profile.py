@@ -10,6 +10,7 @@ import os
 import numpy as np
 
 from . import io as _io
+from .errors import ProfileError
 from .psd import PHI0, PRESETS, cell_integral, roughness_from_preset
 from .rng import (STREAM_COMMON, STREAM_LEFT, STREAM_RIGHT, TWO_PI, normals,
                   realization_seed, uniforms)
@@ -40,38 +41,38 @@ _PSD_DEFAULTS = {"waviness": 2.0, "method": "filter", "seed": 0, "length": 256.0
 def _number(name, value, positive=False):
     """A finite float (> 0 if `positive`), else ValueError naming the parameter."""
     if isinstance(value, (bool, str)) or value is None:
-        raise ValueError(f"{name}: expected a number, got {value!r}")
+        raise ProfileError(f"{name}: expected a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+        raise ProfileError(f"{name}: expected a number, got {value!r}") from None
     if not math.isfinite(v) or (positive and v <= 0.0):
         rule = "finite and > 0" if positive else "finite"
-        raise ValueError(f"{name} must be {rule}, got {value!r}")
+        raise ProfileError(f"{name} must be {rule}, got {value!r}")
     return v
 
 
 def _seed(value):
     if isinstance(value, bool):
-        raise ValueError(f"seed: expected an integer, got {value!r}")
+        raise ProfileError(f"seed: expected an integer, got {value!r}")
     try:
         s = operator.index(value)
     except TypeError:
-        raise ValueError(f"seed: expected an integer, got {value!r}") from None
+        raise ProfileError(f"seed: expected an integer, got {value!r}") from None
     if not -(1 << 63) <= s < (1 << 63):
-        raise ValueError(f"seed must fit a signed 64-bit integer, got {s}")
+        raise ProfileError(f"seed must fit a signed 64-bit integer, got {s}")
     return s
 
 
 def _realizations(value, m):
     """realizations: an integer 1..MAX_REALIZATIONS with realizations x samples bounded."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"realizations: expected an integer, got {value!r}")
+        raise ProfileError(f"realizations: expected an integer, got {value!r}")
     n = int(value)
     if not 1 <= n <= MAX_REALIZATIONS:
-        raise ValueError(f"realizations must be within 1 to {MAX_REALIZATIONS}, got {n}")
+        raise ProfileError(f"realizations must be within 1 to {MAX_REALIZATIONS}, got {n}")
     if n * m > MAX_SAMPLES:
-        raise ValueError(f"realizations x samples = {n} x {m} exceeds {MAX_SAMPLES} (lower"
+        raise ProfileError(f"realizations x samples = {n} x {m} exceeds {MAX_SAMPLES} (lower"
                          " realizations, or length/spacing)")
     return n
 
@@ -80,7 +81,7 @@ def sample_count(length, spacing):
     """Number of samples M = ceil(length/spacing - 1e-9), checked to be 4..2**24."""
     m = math.ceil(length / spacing - 1e-9)
     if not 4 <= m <= MAX_SAMPLES:
-        raise ValueError(f"length/spacing gives {m} samples; need 4 to {MAX_SAMPLES}"
+        raise ProfileError(f"length/spacing gives {m} samples; need 4 to {MAX_SAMPLES}"
                          f" (length={length}, spacing={spacing})")
     return m
 
@@ -92,17 +93,17 @@ def check_table(x, z_left, z_right):
         a = np.array(a, dtype=float).ravel()
         bad = np.flatnonzero(~np.isfinite(a))
         if bad.size:
-            raise ValueError(f"{name}: non-finite value at row {bad[0]}")
+            raise ProfileError(f"{name}: non-finite value at row {bad[0]}")
         arrays.append(a)
     x, zl, zr = arrays
     if not len(x) == len(zl) == len(zr):
-        raise ValueError(f"table: x, zLeft, zRight lengths differ ({len(x)}, {len(zl)},"
+        raise ProfileError(f"table: x, zLeft, zRight lengths differ ({len(x)}, {len(zl)},"
                          f" {len(zr)})")
     if len(x) < 2:
-        raise ValueError(f"table: need at least 2 rows, got {len(x)}")
+        raise ProfileError(f"table: need at least 2 rows, got {len(x)}")
     bad = np.flatnonzero(np.diff(x) <= 0)
     if bad.size:
-        raise ValueError(f"table x must increase strictly: row {bad[0] + 1} has"
+        raise ProfileError(f"table x must increase strictly: row {bad[0] + 1} has"
                          f" x={x[bad[0] + 1]!r} after {x[bad[0]]!r}")
     return x, zl, zr
 
@@ -194,7 +195,7 @@ class RoadProfile:
     def track(self, track):
         """Samples of a track ('left'/0 or 'right'/1)."""
         if not self.sampled:
-            raise ValueError(f"kind {self.kind!r} has no samples")
+            raise ProfileError(f"kind {self.kind!r} has no samples")
         return (self.z_left, self.z_right)[_track(track)]
 
     def evaluate(self, x, track="left"):
@@ -202,7 +203,7 @@ class RoadProfile:
         t = _track(track)
         xa = np.asarray(x, dtype=float)
         if np.isnan(xa).any():
-            raise ValueError("x: NaN position")
+            raise ProfileError("x: NaN position")
         if self.kind == "flat":
             z, slope = np.zeros(xa.shape), np.zeros(xa.shape)
         elif self.kind == "stepBump":
@@ -223,7 +224,7 @@ class RoadProfile:
     def save(self, path):
         """Write the samples as a CSV profile (x,zLeft,zRight), full precision."""
         if not self.sampled:
-            raise ValueError(f"kind {self.kind!r} has no samples to save; evaluate it on a"
+            raise ProfileError(f"kind {self.kind!r} has no samples to save; evaluate it on a"
                              " grid and use roadgen.write_csv")
         _io.write_csv(path, self.x, self.z_left, self.z_right)
 
@@ -233,10 +234,10 @@ class RoadProfile:
 
         xs = self.x
         if not self.sampled:
-            raise ValueError(f"kind {self.kind!r} has no samples; use roadgen.iri on a grid")
+            raise ProfileError(f"kind {self.kind!r} has no samples; use roadgen.iri on a grid")
         dx = (xs[-1] - xs[0]) / (len(xs) - 1)
         if np.max(np.abs(np.diff(xs) - dx)) > 1e-9 * max(1.0, abs(xs[-1])):
-            raise ValueError("iri: samples are not uniformly spaced; resample first")
+            raise ProfileError("iri: samples are not uniformly spaced; resample first")
         return iri(self.track(track), dx)
 
 
@@ -244,7 +245,7 @@ def _track(track):
     try:
         return TRACKS[track]
     except (KeyError, TypeError):
-        raise ValueError(f"track: expected 'left', 'right', 0 or 1, got {track!r}") from None
+        raise ProfileError(f"track: expected 'left', 'right', 0 or 1, got {track!r}") from None
 
 
 def make_profile(kind, *, preset=None, roughness=None, waviness=None, method=None, seed=None,
@@ -264,24 +265,24 @@ def make_profile(kind, *, preset=None, roughness=None, waviness=None, method=Non
         bump_length=bump_length, bump_position=bump_position, table=table).items()
         if v is not None}
     if kind not in KINDS:
-        raise ValueError(f"kind: unknown value {kind!r} (expected one of {', '.join(KINDS)})")
+        raise ProfileError(f"kind: unknown value {kind!r} (expected one of {', '.join(KINDS)})")
     stray = sorted(set(given) - set(_APPLIES[kind]))
     if stray:
-        raise ValueError(f"{', '.join(stray)}: not a parameter of kind {kind!r}")
+        raise ProfileError(f"{', '.join(stray)}: not a parameter of kind {kind!r}")
 
     if kind == "flat":
         return RoadProfile(kind, {})
     if kind == "stepBump":
         missing = [k for k in _APPLIES[kind] if k not in given]
         if missing:
-            raise ValueError(f"{', '.join(missing)}: required for kind 'stepBump'")
+            raise ProfileError(f"{', '.join(missing)}: required for kind 'stepBump'")
         p = {"bump_height": _number("bump_height", bump_height),
              "bump_length": _number("bump_length", bump_length, positive=True),
              "bump_position": _number("bump_position", bump_position)}
         return RoadProfile(kind, p)
     if kind == "table":
         if table is None:
-            raise ValueError("table: required for kind 'table' (CSV path or arrays)")
+            raise ProfileError("table: required for kind 'table' (CSV path or arrays)")
         if isinstance(table, (str, os.PathLike)):
             x, zl, zr = _io.read_table(table)
             source = os.fspath(table)
@@ -289,7 +290,7 @@ def make_profile(kind, *, preset=None, roughness=None, waviness=None, method=Non
             try:
                 x, zl, zr = table
             except (TypeError, ValueError):
-                raise ValueError("table: expected a CSV path or (x, zLeft, zRight)") from None
+                raise ProfileError("table: expected a CSV path or (x, zLeft, zRight)") from None
             source = "arrays"
         x, zl, zr = check_table(x, zl, zr)
         return RoadProfile(kind, {"table": source}, x, zl, zr)
@@ -300,30 +301,30 @@ def _make_psd(given):
     p = dict(_PSD_DEFAULTS, **given)
     w = _number("waviness", p["waviness"], positive=True)
     if ("preset" in p) == ("roughness" in p):
-        raise ValueError("preset, roughness: give exactly one of them for kind 'psd'")
+        raise ProfileError("preset, roughness: give exactly one of them for kind 'psd'")
     if "preset" in p:
         if p["preset"] not in PRESETS:
-            raise ValueError(f"preset: unknown value {p['preset']!r} (expected one of"
+            raise ProfileError(f"preset: unknown value {p['preset']!r} (expected one of"
                              f" {', '.join(PRESETS)})")
         a = roughness_from_preset(p["preset"], w)
     else:
         a = _number("roughness", p["roughness"], positive=True)
     method = p["method"]
     if method not in METHODS:
-        raise ValueError(f"method: unknown value {method!r} (expected one of"
+        raise ProfileError(f"method: unknown value {method!r} (expected one of"
                          f" {', '.join(METHODS)})")
     if method == "filter" and w != 2.0:
-        raise ValueError(f"waviness: method 'filter' realises waviness 2 only, got {w!r};"
+        raise ProfileError(f"waviness: method 'filter' realises waviness 2 only, got {w!r};"
                          " use method 'harmonic'")
     seed = _seed(p["seed"])
     length = _number("length", p["length"], positive=True)
     spacing = _number("spacing", p["spacing"], positive=True)
     coh = _number("coherence", p["coherence"])
     if not 0.0 <= coh <= 1.0:
-        raise ValueError(f"coherence must be within [0, 1], got {coh!r}")
+        raise ProfileError(f"coherence must be within [0, 1], got {coh!r}")
     m = sample_count(length, spacing)
     if method == "harmonic" and m > MAX_HARMONIC_SAMPLES:
-        raise ValueError(f"length/spacing gives {m} samples; method 'harmonic' takes at most"
+        raise ProfileError(f"length/spacing gives {m} samples; method 'harmonic' takes at most"
                          f" {MAX_HARMONIC_SAMPLES} (length={length}, spacing={spacing}: shorten"
                          " the road or widen the spacing)")
     nr = _realizations(p["realizations"], m)

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from .errors import ProfileError
+
 PHI0 = 0.15915494309189535  # 1/(2 pi) cycle/m, the paper's discontinuity wavenumber
 ISO_N0 = 0.1  # cycle/m, ISO 8608 reference wavenumber
 
@@ -28,7 +30,7 @@ def preset_reference(name):
         return PAPER_CLASSES[name], PHI0
     if name in ISO_CLASSES:
         return ISO_CLASSES[name], ISO_N0
-    raise ValueError(f"preset: unknown value {name!r} (expected one of {', '.join(PRESETS)})")
+    raise ProfileError(f"preset: unknown value {name!r} (expected one of {', '.join(PRESETS)})")
 
 
 def roughness_from_preset(name, waviness=2.0):
@@ -72,7 +74,7 @@ def cell_integral(roughness, waviness, n_lo, log_ratio):
 def psd_integral(roughness, waviness, n_lo, n_hi):
     """Variance of the target PSD between n_lo and n_hi (m^2)."""
     if not 0.0 < n_lo < n_hi:
-        raise ValueError(f"band: need 0 < n_lo < n_hi, got {n_lo}, {n_hi}")
+        raise ProfileError(f"band: need 0 < n_lo < n_hi, got {n_lo}, {n_hi}")
     return float(cell_integral(roughness, waviness, n_lo, math.log(n_hi / n_lo)))
 
 
@@ -103,7 +105,7 @@ def band_average(n, g, edges):
     for lo, hi in zip(edges[:-1], edges[1:]):
         sel = (n >= lo) & (n < hi)
         if not sel.any():
-            raise ValueError(f"band [{lo}, {hi}) holds no bin of the estimate")
+            raise ProfileError(f"band [{lo}, {hi}) holds no bin of the estimate")
         centres.append(math.sqrt(lo * hi))
         means.append(g[sel].mean())
         counts.append(int(sel.sum()))
@@ -121,7 +123,7 @@ def fit_roughness(n, g, band=(0.05, 2.0), waviness=None):
     g = np.asarray(g, dtype=float)
     sel = (n >= band[0]) & (n <= band[1]) & (g > 0)
     if sel.sum() < 2:
-        raise ValueError(f"band {band}: fewer than 2 usable bins to fit")
+        raise ProfileError(f"band {band}: fewer than 2 usable bins to fit")
     u = np.log(n[sel] / PHI0)
     v = np.log(g[sel])
     weight = 1.0 / n[sel]

@@ -2,16 +2,11 @@
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-TESTS = Path(__file__).resolve().parent
-for p in (ROOT, TESTS):
-    if str(p) not in sys.path:
-        sys.path.insert(0, str(p))
 
 KIP = 4448.2216  # N
 # the paper's static forces per wheel line, kips: (suspension, tire) per axle
@@ -24,14 +19,9 @@ PAPER_STATICS = {
 # ---- another build of the FMUs (docs/reliability.md) -------------------------------------
 # TRUCK_IMPACT_FMU_DIR=build/fmus-sanitize runs the FMU tests against the ASan/UBSan build
 # (tests/test_sanitizers.py does, with the sanitizer runtime preloaded). The `fmus` fixture
-# builds into that folder, and the harness's master.run (which reads harness.FMU_DIR) is
-# pointed at it too.
+# builds into that folder; the harness reads the same variable (harness.common.fmu_dir).
 FMU_DIR = Path(os.environ.get("TRUCK_IMPACT_FMU_DIR") or ROOT / "build" / "fmus").resolve()
 SANITIZE_BUILD = FMU_DIR.name == "fmus-sanitize"
-if FMU_DIR != (ROOT / "build" / "fmus").resolve():
-    import harness
-    import harness.master
-    harness.FMU_DIR = harness.master.FMU_DIR = FMU_DIR
 # ---------------------------------------------------------------------------------------------
 
 

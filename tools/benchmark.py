@@ -37,12 +37,13 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
-import build_fmu  # noqa: E402
+sys.path.insert(0, str(ROOT / "tests"))   # tests/reference: the independent implementation
 from harness import fmu as fmu_module  # noqa: E402
 from harness.cases import MPH, road_case, run_case  # noqa: E402
+from harness.common import build_fmu_module  # noqa: E402
 from harness.master import Speed, fmu_path, run  # noqa: E402
+
+build_fmu = build_fmu_module()
 
 
 def case_():

@@ -27,9 +27,10 @@ import numpy as np
 from scipy.optimize import least_squares
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-import build_fmu  # noqa: E402
-from harness.paper import build_tables, differences  # noqa: E402
+from harness.common import build_fmu_module
+from harness.paper import build_tables, differences
+
+build_fmu = build_fmu_module()
 
 # What is fitted, with physically sensible bounds (relative to the prior unless absolute).
 # The bumps load both wheel lines equally, so nothing about roll (roll inertias, spring and

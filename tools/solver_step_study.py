@@ -13,9 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-import build_fmu  # noqa: E402
-from harness.master import run  # noqa: E402
+from harness.common import build_fmu_module
+from harness.master import run
+
+build_fmu = build_fmu_module()
 
 STEPS = [5e-3, 2.5e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5]
 CASES = [("H20_44", 0.01905, mph) for mph in (15, 35, 55)] + \

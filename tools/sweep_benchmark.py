@@ -24,10 +24,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-import build_fmu  # noqa: E402
-from harness.cases import run_case  # noqa: E402
-from harness.sweep import Runner, _fmu_dir, expand, load_spec, normalize, run_sweep  # noqa: E402
+from harness.cases import run_case
+from harness.common import build_fmu_module
+from harness.sweep import Runner, _fmu_dir, expand, load_spec, normalize, run_sweep
+
+build_fmu = build_fmu_module()
 
 
 def per_run_ms(runs, fn, repeat=3) -> float:

@@ -1,0 +1,91 @@
+"""The harness's modules import alone, and their import graph has no cycle (issue 14).
+
+The graph counts every import between the package's modules, at the top of a module or inside
+a function: a cycle through a late import is still two modules that need each other."""
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("harness", "roadgen")
+
+
+def modules(package: str) -> list[str]:
+    return sorted(f"{package}.{p.stem}" if p.stem != "__init__" else package
+                  for p in (ROOT / package).glob("*.py"))
+
+
+def imports(module: str) -> set[str]:
+    """The package modules that ``module`` imports (``from . import x``, ``from .x import y``,
+    ``import harness.x``)."""
+    package, _, _ = module.partition(".")
+    path = ROOT / package / (module.partition(".")[2] or "__init__")
+    tree = ast.parse(path.with_suffix(".py").read_text())
+    known = set(modules(package))
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            base = package if node.level else (node.module or "")
+            if node.level and node.module:
+                base = f"{package}.{node.module}"
+            candidates = [base] + [f"{base}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Import):
+            candidates = [a.name for a in node.names]
+        else:
+            continue
+        out |= {c for c in candidates if c in known and c != module}
+    # a submodule import runs the package's __init__ first; it is not an edge of the cycle check
+    return out - {package}
+
+
+def cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of the graph (as a path that returns to its start), or None."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(n):
+        state[n] = 1
+        stack.append(n)
+        for m in sorted(graph[n]):
+            if state.get(m) == 1:
+                return stack[stack.index(m):] + [m]
+            if m not in state and (found := visit(m)):
+                return found
+        stack.pop()
+        state[n] = 2
+        return None
+
+    for n in sorted(graph):
+        if n not in state and (found := visit(n)):
+            return found
+    return None
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_import_graph_has_no_cycle(package):
+    graph = {m: imports(m) for m in modules(package)}
+    assert graph["harness.ssp" if package == "harness" else "roadgen.profile"], "the graph finds imports"
+    assert cycle(graph) is None, " -> ".join(cycle(graph))
+
+
+def test_the_cycle_check_finds_a_cycle():
+    assert cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_every_module_imports_alone():
+    """Each module in a fresh interpreter state, the package's other modules unloaded first."""
+    names = [m for p in PACKAGES for m in modules(p)]
+    code = ("import importlib, sys\n"
+            f"for name in {names!r}:\n"
+            "    for m in [m for m in sys.modules if m.split('.')[0] in ('harness', 'roadgen')]:\n"
+            "        del sys.modules[m]\n"
+            "    importlib.import_module(name)\n"
+            "print('ok')\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-3000:]
