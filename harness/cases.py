@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .common import InputError
-from .fmu import FMUInstance
+from .fmu import FMUInstance, pooled
 from .master import Speed, fmu_path, run, wheel_count
 
 MPH = 0.44704          # m/s
@@ -156,17 +156,16 @@ def road_case(truck: str, speed: float, road_class: str, seed: int, setting: str
 
 def _run_once(case: Case, outputs: list[str] | None = None, engine: str | None = None):
     """(master.Result, number of wheels) of one run of the truck FMU on the road FMU."""
-    road = FMUInstance(fmu_path("RoadProfile"), "road", case.road_params)
-    try:
+    params = {**case.truck_params, "startPosition": case.start_position}
+    # instances of this process's earlier runs, reset (fmu.pooled: the same numbers, no fmpy
+    # instantiation per run)
+    with pooled(fmu_path("RoadProfile"), "road", case.road_params) as road, \
+            pooled(fmu_path(case.truck), "truck", params) as truck:
         road.initialize()
-        params = {**case.truck_params, "startPosition": case.start_position}
-        with FMUInstance(fmu_path(case.truck), "truck", params) as truck:
-            nw = wheel_count(truck)
-            speed = Speed(tuple(zip(*case.speed_table))) if case.speed_table else Speed(case.speed)
-            res = run(case.truck, road, speed, case.t_end, case.dt,
-                      outputs=outputs, truck_instance=truck, rate=case.road_rate, engine=engine)
-    finally:
-        road.terminate()
+        nw = wheel_count(truck)
+        speed = Speed(tuple(zip(*case.speed_table))) if case.speed_table else Speed(case.speed)
+        res = run(case.truck, road, speed, case.t_end, case.dt,
+                  outputs=outputs, truck_instance=truck, rate=case.road_rate, engine=engine)
     return res, nw
 
 

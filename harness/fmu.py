@@ -5,6 +5,8 @@ arrays allocated once, so a communication step costs one ctypes call per directi
 """
 from __future__ import annotations
 
+import atexit
+import contextlib
 import shutil
 import tempfile
 import threading
@@ -15,7 +17,6 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2StepFinishedTYPE,
                        fmi2Real, fmi2ValueReference, fmi2Integer, fmi2Boolean, calloc, free)
-
 
 from .common import InputError, UserError, unknown_name
 
@@ -238,6 +239,46 @@ class FMUInstance:
 
     def bool_port(self, names: list[str]) -> "BoolPort":
         return BoolPort(self, names)
+
+
+_pool = threading.local()
+
+
+@contextlib.contextmanager
+def pooled(path: str | Path, name: str = "instance", params: dict | None = None):
+    """An :class:`FMUInstance` of ``path`` with ``params`` set, from this thread's pool: an
+    instance of an earlier run comes back reset (``fmi2Reset``: the start values, its log
+    cleared), which spares fmpy's instantiation (about 10 ms: it inspects every function).
+    It returns to the pool when the block ends normally and is freed when the block raises.
+    A rebuilt FMU (new file time) gets new instances."""
+    path = Path(path)
+    key = (str(path.resolve()), path.stat().st_mtime_ns)
+    free = getattr(_pool, "free", None)
+    if free is None:
+        free = _pool.free = {}
+        atexit.register(_free_pool, free)
+    ready = free.setdefault(key, [])
+    inst = ready.pop() if ready else None
+    try:
+        if inst is None:
+            inst = FMUInstance(path, name, params)
+        else:
+            inst.messages.clear()
+            inst.reset()
+            inst.set(params or {})
+        yield inst
+    except BaseException:
+        if inst is not None:
+            inst.terminate()
+        raise
+    if inst._alive:
+        ready.append(inst)
+
+
+def _free_pool(free: dict):
+    for ready in free.values():
+        while ready:
+            ready.pop().terminate()
 
 
 class RealPort:

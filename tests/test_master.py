@@ -155,3 +155,24 @@ def test_engine_names_are_checked(fmus, monkeypatch):
     monkeypatch.setenv("TRUCK_IMPACT_ENGINE", "jet")
     with pytest.raises(ValueError, match="got 'jet' \\(from TRUCK_IMPACT_ENGINE\\)"):
         run_case(case)
+
+
+def test_pooled_instances_give_a_fresh_instances_numbers(fmus):
+    """fmu.pooled hands back the instance of the previous run, reset: the same numbers as a
+    fresh one, whatever ran on it before; an instance whose block raised is not reused."""
+    from harness.cases import MPH, bump_case, run_case
+    from harness.fmu import pooled
+    case = _cases()["psd"]
+    first = run_case(case, keep_history=True).history.data
+    run_case(bump_case("HS20_44", 30 * MPH, 0.0))            # other parameters on the same instances
+    again = run_case(case, keep_history=True).history.data
+    assert np.array_equal(first, again)
+    with pooled(fmus["H20_44"], "t") as a:
+        pass
+    with pooled(fmus["H20_44"], "t") as b:
+        assert b is a and b.messages == []
+    with pytest.raises(FMUError):
+        with pooled(fmus["H20_44"], "t", {"body.mass": -1.0}) as c:
+            c.initialize()
+    with pooled(fmus["H20_44"], "t") as d:
+        assert d is not c
