@@ -47,8 +47,9 @@ class _Run(Structure):
 
 # fastmaster.c's codes of the failing call
 ROAD_X, ROAD_Z, TRUCK_IN, TRUCK_DER, ROAD_STEP, TRUCK_STEP, TRUCK_OUT, NO_MEMORY = range(1, 9)
-LINK, LINK_STEP = 16, 5
-LINK_PORTS = ("ex_out", "truck_out", "ex_in", "ex_moving", "truck_in", None, "rec")
+LINK, LINK_STEP = 16, 5      # LINK + 8 j + the call of link j: a port of master._Link, or its step
+LINK_CALLS = {0: ("ex_out", "getReal"), 1: ("truck_out", "getReal"), 2: ("ex_in", "setReal"),
+              3: ("ex_moving", "setRealInputDerivatives"), 4: ("truck_in", "setReal"), 6: ("rec", "getReal")}
 
 _lib: dict[Path, object] = {}
 _told: set[Path] = set()
@@ -116,10 +117,10 @@ def loop(lib, truck: FMUInstance, road: FMUInstance, out_port: RealPort, in_port
     for link in links:
         link.fmu.time = fmus[id(link.fmu)].time
     if err:
-        _raise(err, run.err_step, truck, road, out_port, in_port, road_ports, links, since)
+        _raise(err, truck, road, out_port, in_port, road_ports, links, since)
 
 
-def _raise(err, k, truck, road, out_port, in_port, road_ports, links, since):
+def _raise(err, truck, road, out_port, in_port, road_ports, links, since):
     """The FMUError the Python loop raises for the same failing call."""
     if err == NO_MEMORY:
         raise MemoryError("the compiled master could not allocate its buffers")
@@ -131,8 +132,8 @@ def _raise(err, k, truck, road, out_port, in_port, road_ports, links, since):
         link, what = links[(err - LINK) // 8], (err - LINK) % 8
         if what == LINK_STEP:
             link.fmu.raise_error(f"doStep at t = {link.fmu.time:g}", since[id(link.fmu)])
-        getattr(link, LINK_PORTS[what]).fail("setRealInputDerivatives" if what == 3 else
-                                             "getReal" if what in (0, 1, 6) else "setReal")
+        port, call = LINK_CALLS[what]
+        getattr(link, port).fail(call)
     port, kind = {ROAD_X: (rx, "setReal"), ROAD_Z: (rz, "getReal"), TRUCK_IN: (in_port, "setReal"),
                   TRUCK_DER: (in_port, "setRealInputDerivatives"), TRUCK_OUT: (out_port, "getReal")}[err]
     port.fail(kind)

@@ -176,3 +176,35 @@ def test_pooled_instances_give_a_fresh_instances_numbers(fmus):
             c.initialize()
     with pooled(fmus["H20_44"], "t") as d:
         assert d is not c
+
+
+@pytest.mark.parametrize("fault", ["bridge step", "link write"])
+def test_fast_loop_raises_the_python_loops_error_for_an_extra(fmus, fault):
+    """An extra FMU's failing step, and a connection the truck refuses (a parameter after
+    initialization), raise the same FMUError from either loop."""
+    from harness.cases import MPH, bump_case
+    from harness.coupling import bridge_extra
+    from harness.master import Speed, fmu_path, run
+    case = bump_case("H20_44", 20 * MPH, 0.1)
+
+    def once(engine):
+        params = {"solverStep": 1e-12} if fault == "bridge step" else {}
+        road = FMUInstance(fmu_path("RoadProfile"), "road", case.road_params)
+        bridge = FMUInstance(fmu_path("Bridge"), "bridge", params)
+        road.initialize()
+        try:
+            with FMUInstance(fmu_path(case.truck), "truck", case.truck_params) as truck:
+                extra = bridge_extra(bridge, 4)
+                if fault == "link write":
+                    extra.outputs = [("wheel[1].zDeck", "dampingRatio")]
+                with pytest.raises(FMUError) as err:
+                    run(case.truck, road, Speed(case.speed), 0.1, case.dt, truck_instance=truck,
+                        rate=case.road_rate, extras=[extra], engine=engine)
+                return str(err.value), truck.time, bridge.time
+        finally:
+            bridge.terminate()
+            road.terminate()
+    fast, slow = once("fast"), once("python")
+    assert fast == slow
+    print(fast[0])
+    assert ("Bridge.fmu: doStep at t = 0" if fault == "bridge step" else "setReal of dampingRatio") in fast[0]
