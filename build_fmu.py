@@ -7,9 +7,9 @@ For every model folder ``fmu_src/<Model>/`` with a ``spec.py``:
    ``model_vars.h`` / ``model_vars.c`` (value references, start values, checks);
 2. the C sources are staged flat into ``sources/`` (so ``fmpy compile`` can rebuild them);
 3. the machine's C compiler builds ``binaries/linux64/<Model>.so``; with ``--platforms`` the
-   ``ziglang`` package (extra ``cross``) also cross-compiles ``binaries/win64/<Model>.dll``,
-   ``binaries/darwin64/<Model>.dylib`` (universal: x86_64 + arm64) and
-   ``binaries/aarch64-linux/<Model>.so`` (see CROSS);
+   ``ziglang`` package (extra ``cross``) cross-compiles ``binaries/win64/<Model>.dll``,
+   ``binaries/darwin64/<Model>.dylib`` (universal: x86_64 + arm64),
+   ``binaries/aarch64-linux/<Model>.so`` and a linux64 binary for glibc 2.17 (see CROSS);
 4. everything is zipped into ``build/fmus/<Model>.fmu``.
 
 The GUID is a hash of the model description and the sources. A model is rebuilt only when
@@ -47,15 +47,19 @@ SANITIZE_FLAGS = ["-shared", "-fPIC", "-O1", "-g", "-std=c99", "-Wall", "-Wextra
 
 
 # Cross builds (--platforms): FMU platform folder -> (zig targets, library suffix). FMI 2.0
-# names win64, darwin64 (and linux64, which the machine's cc builds); for other platforms
-# FMI 2.0.5 asks for the FMI 3.0 platform tuple, here aarch64-linux (fmpy's platform_tuple).
+# names win64, darwin64, linux64; for other platforms FMI 2.0.5 asks for the FMI 3.0 platform
+# tuple, here aarch64-linux (fmpy's platform_tuple). The Linux builds link against glibc 2.17's
+# symbol versions, so they load on any glibc from 2.17 (RHEL/CentOS 7 and later); the machine's
+# cc links against its own glibc (exp and log then need 2.29), and --platforms replaces that
+# linux64 binary.
 # darwin64 is one universal (fat) dylib of an x86_64 and an arm64 build: FMI 2.0 has only
 # darwin64 for macOS, and fmpy (like most FMI 2 importers) loads binaries/darwin64 on Apple
 # silicon too, so both kinds of Mac find their code in the one folder they look in.
 CROSS = {
     "win64": (("x86_64-windows-gnu",), ".dll"),
     "darwin64": (("x86_64-macos", "aarch64-macos"), ".dylib"),
-    "aarch64-linux": (("aarch64-linux-gnu",), ".so"),
+    "linux64": (("x86_64-linux-gnu.2.17",), ".so"),
+    "aarch64-linux": (("aarch64-linux-gnu.2.17",), ".so"),
 }
 # -s: no debug info (no .pdb beside the DLL, nothing machine-specific in the binary).
 CROSS_FLAGS = ["-shared", "-O2", "-std=c99", "-Wall", "-Wextra", "-fvisibility=hidden", "-s"]
@@ -403,7 +407,7 @@ def build_one(name: str, out_dir: Path, flags: list[str], force: bool,
                 z.write(p, p.relative_to(work).as_posix())
     tmp.replace(fmu_path)  # never leave a half-written FMU behind
     stamp_path.write_text(stamp)
-    plats = ", ".join(["linux64", *platforms])
+    plats = ", ".join(dict.fromkeys(["linux64", *platforms]))
     print(f"built {shown(fmu_path)} ({len(spec.variables)} variables, {plats}, GUID {guid})")
     return fmu_path
 
@@ -457,8 +461,7 @@ def main(argv=None) -> int:
         platforms = list(CROSS) if args.platforms == "all" else args.platforms.split(",")
         bad = [p for p in platforms if p not in CROSS]
         if bad:
-            ap.error(f"unknown platform {', '.join(bad)}; known: {', '.join(CROSS)} "
-                     "(linux64 is always built, with the machine's cc)")
+            ap.error(f"unknown platform {', '.join(bad)}; known: {', '.join(CROSS)}")
         if args.sanitize:
             ap.error("--sanitize builds linux64 only; leave out --platforms")
     out_dir = ROOT / "build" / ("fmus-sanitize" if args.sanitize else "fmus")

@@ -26,7 +26,7 @@ lief = pytest.importorskip("lief", reason="lief reads the export tables (test ex
 lief.logging.disable()
 
 MODELS = build_fmu.discover()
-PLATFORMS = ["linux64", *build_fmu.CROSS]
+PLATFORMS = list(build_fmu.CROSS)
 HAVE_ZIG = importlib.util.find_spec("ziglang") is not None
 need_zig = pytest.mark.skipif(not HAVE_ZIG, reason="cross builds need the ziglang package "
                                                    "(pip install -e '.[cross]')")
@@ -111,7 +111,24 @@ def slices(path: Path):
         yield machine, exports, set(b.libraries)
 
 
-def check_binary(path: Path, plat: str) -> None:
+def glibc_versions(path: Path) -> dict[str, str | None]:
+    """An ELF file's imported symbols -> the glibc symbol version each needs (None: none, an
+    undefined symbol that no library of the C runtime promises). Weak ones may stay unbound."""
+    out, elf = {}, lief.parse(str(path))  # keep the binary alive while its symbols are read
+    for sym in elf.imported_symbols:
+        if "@" in sym.name or sym.binding == lief.ELF.Symbol.BINDING.WEAK:
+            continue
+        ver = sym.symbol_version
+        aux = ver.symbol_version_auxiliary.name if ver and ver.has_auxiliary_version else None
+        out[sym.name] = aux
+    return out
+
+
+def version(tag: str) -> tuple[int, ...]:
+    return tuple(int(x) for x in tag.removeprefix("GLIBC_").split("."))
+
+
+def check_binary(path: Path, plat: str, max_glibc: str | None = None) -> None:
     images = list(slices(path))
     assert {m for m, _, _ in images} == ARCH[plat], f"{path.name}: built for the wrong machine"
     assert len(images) == len(ARCH[plat])
@@ -120,6 +137,12 @@ def check_binary(path: Path, plat: str) -> None:
                                     f"{sorted(FMI2_CS - exports)}, extra {sorted(exports - FMI2_CS)}")
         if plat in ("linux64", "aarch64-linux"):
             assert libs <= ELF_RUNTIME, f"{path.name} links {sorted(libs - ELF_RUNTIME)}"
+            needs = glibc_versions(path)
+            unbound = sorted(n for n, v in needs.items() if not (v or "").startswith("GLIBC_"))
+            assert not unbound, f"{plat}/{path.name}: symbols no C runtime provides: {unbound}"
+            if max_glibc:
+                newer = sorted(f"{n}@{v}" for n, v in needs.items() if version(v) > version(max_glibc))
+                assert not newer, f"{plat}/{path.name} needs a glibc newer than {max_glibc}: {newer}"
         elif plat == "win64":
             assert all(PE_RUNTIME.fullmatch(lib) for lib in libs), f"{path.name} links {sorted(libs)}"
         else:
@@ -135,7 +158,8 @@ def test_native_binary_exports_exactly_the_api(fmus, model, tmp_path):
 @pytest.mark.parametrize("plat", PLATFORMS)
 @pytest.mark.parametrize("model", MODELS)
 def test_every_binary_exports_exactly_the_api(cross_fmus, model, plat, tmp_path):
-    check_binary(binary(cross_fmus[model], model, plat, tmp_path), plat)
+    """... and the cross-built Linux binaries load on glibc 2.17 and later."""
+    check_binary(binary(cross_fmus[model], model, plat, tmp_path), plat, max_glibc="2.17")
 
 
 @need_zig
