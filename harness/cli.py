@@ -253,9 +253,12 @@ def parser() -> argparse.ArgumentParser:
     from . import ssp  # ssp, bridge: SSP packages, fmpy inputs, truck + road + bridge (docs/drop-in.md)
     ssp.add_subcommands(sub)
     for name in ("run", "table", "paper", "sweep", "bridge"):
+        bridge = name == "bridge"
         sub.choices[name].add_argument(
-            "--engine", choices=ENGINES, help="the master's stepping loop: fast (compiled, the "
-            "default when built) or python (the reference); the same numbers to the bit")
+            "--engine", choices=ENGINES + (("opensees",) if bridge else ()),
+            help="the master's stepping loop: fast (compiled, the "
+            "default when built) or python (the reference); the same numbers to the bit"
+            + ("; opensees: the deck of --spec in OpenSees (extra opensees), Python loop" if bridge else ""))
     return ap
 
 
@@ -267,7 +270,7 @@ def main(argv=None) -> int:
         if v is not None and v < 1:
             ap.error(f"--{name} must be >= 1, got {v}")
     engine_before = os.environ.get(ENGINE_ENV)
-    if getattr(a, "engine", None):   # every run of the command, in worker processes too
+    if getattr(a, "engine", None) in ENGINES:   # every run of the command, in worker processes too
         os.environ[ENGINE_ENV] = a.engine
     try:
         ensure_fmus()

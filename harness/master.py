@@ -31,6 +31,7 @@ initialization mode.
 from __future__ import annotations
 
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -132,7 +133,11 @@ class Extra:
     """An FMU stepped in the master's loop with the truck (the bridge: harness/coupling.py).
 
     ``fmu`` is instantiated with its parameters; the master sets it up, enters and leaves its
-    initialization mode, steps it and records it. The connections, by variable name:
+    initialization mode, steps it and records it. It may also be a Python slave with the same
+    protocol: ``real_port(names)`` (``n``, ``read()``, ``write(values)``,
+    ``write_derivatives(values)``), ``setup_experiment(t0)``, ``enter_initialization()``,
+    ``exit_initialization()``, ``do_step(h)`` (the OpenSees bridge: harness/opensees_bridge.py);
+    such a run steps in the Python loop. The connections, by variable name:
 
     * ``inputs``: ``(extra input, truck output)`` pairs, set at the start of every step from
       the truck's outputs at ``t_k``;
@@ -200,7 +205,10 @@ ENGINES = ("fast", "python")
 ENGINE_ENV = "TRUCK_IMPACT_ENGINE"
 
 
-def _engine(engine: str | None, road, truck_path: Path):
+_told_python_slave = []
+
+
+def _engine(engine: str | None, road, truck_path: Path, extras=()):
     """The compiled loop's library for ``engine``, or None for the Python loop."""
     if engine is None:
         engine = os.environ.get(ENGINE_ENV) or "fast"
@@ -208,6 +216,12 @@ def _engine(engine: str | None, road, truck_path: Path):
         raise InputError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}"
                          + (f" (from {ENGINE_ENV})" if engine == os.environ.get(ENGINE_ENV) else ""))
     if engine == "python" or not isinstance(road, FMUInstance):
+        return None
+    if any(not isinstance(e.fmu, FMUInstance) for e in extras):
+        if not _told_python_slave:
+            _told_python_slave.append(True)
+            print("truck-impact: a Python slave is in the loop (not an FMU): running the Python loop",
+                  file=sys.stderr)
         return None
     from . import fast
     return fast.library(Path(truck_path).parent)
@@ -230,7 +244,7 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
     road function always runs in the Python loop; without the compiled loop (not built) the
     Python loop runs and one line on stderr says so.
     """
-    lib = _engine(engine, road, truck_instance.path if truck_instance else fmu_path(truck))
+    lib = _engine(engine, road, truck_instance.path if truck_instance else fmu_path(truck), extras)
     if rate not in RATES:
         raise InputError(f"rate must be 'secant' or 'slope', got {rate!r}")
     if order not in ORDERS:

@@ -366,15 +366,17 @@ def bridge_case(a, speed: float | None = None) -> tuple[Case, dict]:
     c = case_from_args(a)
     if speed is not None:
         c = dataclasses.replace(c, speed=float(speed))
-    c, start = crossing(c, wheel_offsets(c.truck, c.truck_params), a.approach, span)
+    approach = 30.0 if a.approach is None else a.approach
+    c, start = crossing(c, wheel_offsets(c.truck, c.truck_params), approach, span)
     bridge["startPosition"] = start
     return c, bridge
 
 
 def add_bridge_options(p):
     p.add_argument("--span", type=positive("--span"), help="m (bridge FMU default 25)")
-    p.add_argument("--approach", type=nonnegative("--approach"), default=30.0,
-                   help="distance from the front wheel at t = 0 to the bridge's left support, m (30)")
+    p.add_argument("--approach", type=nonnegative("--approach"),
+                   help="distance from the front wheel at t = 0 to the bridge's left support, m "
+                   "(30; with --engine opensees the spec's approach)")
     p.add_argument("--bridge-set", action="append", metavar="NAME=VALUE",
                    help="bridge FMU parameter (default staticCorrection=1)")
 
@@ -426,6 +428,11 @@ def cmd_ssp(a) -> int:
 
 
 def cmd_bridge(a) -> int:
+    if getattr(a, "engine", None) == "opensees":   # the deck in OpenSees (docs/bridge.md)
+        from .opensees_bridge import cmd_bridge as opensees_bridge
+        return opensees_bridge(a)
+    if a.spec:
+        raise InputError("--spec is the OpenSees deck's: give --engine opensees")
     from .coupling import coupled_run
     ensure_fmus(("H20_44", "HS20_44", "RoadProfile", "Bridge"))
     case, bridge = bridge_case(a)
@@ -470,6 +477,8 @@ def add_subcommands(sub):
                        "of mid-span deflection and moment")
     add_case_options(b)
     add_bridge_options(b)
+    b.add_argument("--spec", help="with --engine opensees: the deck's TOML spec (spans, supports, "
+                   "section, elements, damping, approach; examples/bridge-2span.toml)")
     b.add_argument("--crawl", type=positive("--crawl"), help="also run the crossing at this crawl "
                    "speed (m/s) as a reference")
     b.add_argument("--out", help="write the mid-span and force histories to this CSV")

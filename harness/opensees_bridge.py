@@ -1,0 +1,612 @@
+"""A bridge FE model in OpenSees as a slave of the master's loop (extra ``opensees``).
+
+The deck is one line of Euler-Bernoulli ``elasticBeamColumn`` elements (2-D, consistent mass)
+over one to three spans, simply supported span by span or continuous over the internal
+supports, built from a small TOML spec (:class:`BridgeSpec`, ``examples/bridge-2span.toml``).
+:class:`OpenSeesBridge` has the protocol the master steps (``master.Extra`` takes it like an
+FMU): ``real_port(names)`` with ``read``/``write``/``write_derivatives``, ``setup_experiment``,
+``enter_initialization``, ``exit_initialization``, ``do_step``, ``terminate``. Its variables:
+
+* inputs ``wheel[i].x`` (road position, m) and ``wheel[i].force`` (N, downward positive);
+* outputs ``wheel[i].zDeck`` (m, upward positive, 0 off the deck), ``midspan[j].deflection``
+  (m, downward positive), ``midspan[j].moment`` (N.m, sagging positive) of span j,
+  ``support[k].reaction`` (N, upward) and ``support[k].moment`` (N.m, sagging positive: an
+  internal support of a continuous deck hogs) of support k = 1 .. spans + 1. For one span
+  ``midspan.deflection`` and ``midspan.moment`` are span 1's (the bridge FMU's names).
+
+One communication step ``[t, t + h]`` (``do_step``): every wheel on the deck loads its element
+with its force (``eleLoad -beamPoint``: the fixed-end forces of a point load, which are the
+loads consistent with the element's cubic shape functions) at the position it reaches at
+``t + h`` (the position input plus its derivative, the speed, times h; held without one); then
+one Newmark step (average acceleration, gamma = 1/2, beta = 1/4: unconditionally stable, no
+numerical damping) with Rayleigh damping. ``wheel[i].zDeck`` is read for the positions last
+written, interpolated in the element with the Hermite shape functions of its nodes'
+deflections and rotations. The deck starts at rest and undeformed (deflections are measured
+from the dead-load position).
+
+Static responses are the same model's (:meth:`OpenSeesBridge.influence_lines`: one linear
+static analysis per unit-load position), so the dynamic amplification compares two
+responses of one model. docs/bridge.md has the coupling order, its error and the converged
+setting.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+SUPPORTS = ("simple", "continuous")
+MAX_WHEELS = 10
+
+
+def available() -> str | None:
+    """None when OpenSees imports, else why not."""
+    try:
+        import opensees.openseespy  # noqa: F401
+    except Exception as exc:        # ImportError, or a binary that does not load
+        return f"the opensees package does not import ({exc}): pip install -e '.[opensees]'"
+    return None
+
+
+@dataclass(frozen=True)
+class BridgeSpec:
+    """A deck: ``spans`` (m), ``supports`` (``simple``: each span on its own bearings;
+    ``continuous`` over the internal supports), the section (``E`` Pa, ``I`` m4, ``A`` m2,
+    ``mass`` kg/m), ``element_size`` (m, the largest; each span gets an even number of equal
+    elements, so a node is at every mid-span), the Rayleigh ``damping_ratio`` at the bending
+    modes ``damping_modes``, and ``approach`` (m, from the truck's front wheel at t = 0 to the
+    first support)."""
+    spans: tuple[float, ...] = (25.0,)
+    supports: str = "simple"
+    E: float = 3.0e10
+    I: float = 1.0
+    A: float = 5.0
+    mass: float = 12000.0
+    element_size: float = 0.5
+    damping_ratio: float = 0.02
+    damping_modes: tuple[int, int] = (1, 2)
+    approach: float = 30.0
+
+    def __post_init__(self):
+        spans = tuple(float(s) for s in np.atleast_1d(self.spans))
+        object.__setattr__(self, "spans", spans)
+        object.__setattr__(self, "damping_modes", tuple(int(m) for m in self.damping_modes))
+        if not 1 <= len(spans) <= 3 or not all(math.isfinite(s) and s > 0 for s in spans):
+            raise ValueError(f"spans: one to three lengths > 0, got {list(spans)}")
+        if self.supports not in SUPPORTS:
+            raise ValueError(f"supports: one of {', '.join(SUPPORTS)}, got {self.supports!r}")
+        for name in ("E", "I", "A", "mass", "element_size"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: a number > 0, got {v!r}")
+        if not 0 <= self.damping_ratio < 1:
+            raise ValueError(f"damping_ratio: in [0, 1), got {self.damping_ratio!r}")
+        m = self.damping_modes
+        if len(m) != 2 or m[0] < 1 or m[1] <= m[0]:
+            raise ValueError(f"damping_modes: two increasing mode numbers >= 1, got {list(m)}")
+        if not (math.isfinite(self.approach) and self.approach >= 0):
+            raise ValueError(f"approach: a number >= 0, got {self.approach!r}")
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "BridgeSpec":
+        d = dict(d)
+        section = d.pop("section", {})
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = sorted(set(d) - known | set(section) - {"E", "I", "A", "mass"})
+        if unknown:
+            raise ValueError(f"unknown key(s) {', '.join(unknown)} (expected {', '.join(sorted(known))}, "
+                             "section.E, .I, .A, .mass)")
+        return cls(**d, **section)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "BridgeSpec":
+        try:
+            with open(path, "rb") as f:
+                d = tomllib.load(f)
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ValueError(f"bridge spec {path}: {exc}") from None
+        try:
+            return cls.from_dict(d)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"bridge spec {path}: {exc}") from None
+
+    @property
+    def length(self) -> float:
+        return float(sum(self.spans))
+
+    @property
+    def support_x(self) -> np.ndarray:
+        """Support positions from the first support, m."""
+        return np.concatenate([[0.0], np.cumsum(self.spans)])
+
+    def elements_per_span(self) -> list[int]:
+        return [max(2, 2 * math.ceil(s / (2 * self.element_size) - 1e-9)) for s in self.spans]
+
+
+class _Port:
+    """A fixed list of the bridge's variables, read or written in one call (as harness.fmu's)."""
+
+    def __init__(self, bridge: "OpenSeesBridge", names: list[str]):
+        self.bridge, self.names, self.n = bridge, list(names), len(names)
+        self.index = [bridge.variable(n) for n in names]
+
+    def read(self) -> np.ndarray:
+        return self.bridge._read(self.index)
+
+    def write(self, values):
+        self.bridge._write(self.index, np.asarray(values, float))
+
+    def write_derivatives(self, values):
+        self.bridge._write(self.index, np.asarray(values, float), derivative=True)
+
+
+@dataclass
+class _Mesh:
+    x: np.ndarray                 # node positions from the first support
+    left: np.ndarray              # element tags' first nodes (index into x), per element
+    length: np.ndarray            # element lengths
+    x0: np.ndarray                # element start positions
+    mid_elements: list[int] = field(default_factory=list)    # element ending at each mid-span
+    mid_nodes: list[int] = field(default_factory=list)
+    support_nodes: list[list[int]] = field(default_factory=list)
+    support_elements: list[tuple[int, int]] = field(default_factory=list)   # (element, end 0/1)
+
+
+class OpenSeesBridge:
+    """The deck of ``spec`` in its own OpenSees model (one interpreter per instance), with the
+    first support at road position ``start_position``, for up to ``n_wheels`` wheels."""
+
+    def __init__(self, spec: BridgeSpec, start_position: float = 0.0, n_wheels: int = MAX_WHEELS):
+        import opensees.openseespy as ops
+        self.spec, self.start, self.nw = spec, float(start_position), int(n_wheels)
+        self.path = Path(f"opensees:{'+'.join(f'{s:g}' for s in spec.spans)} m {spec.supports}")
+        self.m = ops.Model("basic", "-ndm", 2, "-ndf", 3)
+        self.mesh = self._build()
+        ns = len(spec.spans)
+        self.names = ([f"wheel[{i}].x" for i in range(1, self.nw + 1)]
+                      + [f"wheel[{i}].force" for i in range(1, self.nw + 1)]
+                      + [f"wheel[{i}].zDeck" for i in range(1, self.nw + 1)]
+                      + [f"midspan[{j}].{q}" for j in range(1, ns + 1) for q in ("deflection", "moment")]
+                      + [f"support[{k}].{q}" for k in range(1, ns + 2) for q in ("reaction", "moment")])
+        self._index = {n: i for i, n in enumerate(self.names)}
+        if ns == 1:
+            self._index["midspan.deflection"] = self._index["midspan[1].deflection"]
+            self._index["midspan.moment"] = self._index["midspan[1].moment"]
+        self.x = np.zeros(self.nw)
+        self.dxdt = np.zeros(self.nw)
+        self.force = np.zeros(self.nw)
+        self.time = 0.0
+        self.steps = 0
+        self._analysis = None
+        self._state = self._zero_state()
+        self._frequencies = None
+        self._il = None
+
+    # ---- the model ------------------------------------------------------------------------
+    def _build(self) -> _Mesh:
+        s, m = self.spec, self.m
+        per_span = s.elements_per_span()
+        xs, left, lengths, x0 = [], [], [], []
+        mid_el, mid_nodes, sup_nodes, sup_el = [], [], [[] for _ in range(len(s.spans) + 1)], []
+        a = 0.0
+        for j, (span, ne) in enumerate(zip(s.spans, per_span)):
+            le = span / ne
+            first = len(xs) if (j == 0 or s.supports == "simple") else len(xs) - 1
+            if j == 0 or s.supports == "simple":
+                xs.append(a)
+            for k in range(1, ne + 1):
+                xs.append(a + span * k / ne)
+            for k in range(ne):
+                left.append(first + k)
+                lengths.append(le)
+                x0.append(a + span * k / ne)
+            mid_el.append(len(left) - ne + ne // 2 - 1)     # ends at the mid-span node
+            mid_nodes.append(first + ne // 2)
+            if j == 0 or s.supports == "simple":
+                sup_nodes[j].append(first)
+            sup_nodes[j + 1].append(first + ne)
+            a += span
+        for i, xi in enumerate(xs):
+            m.node(i + 1, float(xi), 0.0)
+        # each simple span, or the continuous deck, is held horizontally at its first support
+        # only (rollers elsewhere); the deck's axial motion does not couple with its bending
+        held = {sup_nodes[j][-1] for j in range(len(s.spans))} if s.supports == "simple" else {0}
+        for nodes in sup_nodes:
+            for n in nodes:
+                m.fix(n + 1, 1 if n in held else 0, 1, 0)
+        m.geomTransf("Linear", 1)
+        for e, (n0, le) in enumerate(zip(left, lengths)):
+            m.element("elasticBeamColumn", e + 1, n0 + 1, n0 + 2, s.A, s.E, s.I, 1, "-mass", s.mass, "-cMass")
+        # the support lines' elements: the moment at support k from the element ending there
+        # (or starting, at the first support)
+        starts = np.array(x0)
+        for k, xk in enumerate(s.support_x):
+            e = int(np.searchsorted(starts, xk - 1e-9 * s.length)) - 1
+            sup_el.append((e, 1) if e >= 0 else (0, 0))
+        m.timeSeries("Constant", 1)
+        m.pattern("Plain", 1, 1)
+        # the state in one call each: deflection and rotation of the nodes asked for; the end
+        # forces (which include the element loads) of the mid-span and support elements
+        left_arr = np.array(left)
+        sup_adj = [[(int(e), 1) for e in np.flatnonzero(left_arr == n)]
+                   + [(int(e), 4) for e in np.flatnonzero(left_arr + 1 == n)] for nodes in sup_nodes for n in nodes]
+        self._force_elements = sorted({e for e in mid_el} | {e for e, _ in sup_el}
+                                      | {e for adj in sup_adj for e, _ in adj})
+        self._sup_adj = sup_adj
+        els = " ".join(str(e + 1) for e in self._force_elements)
+        m.eval("proc ti_nodes {nodes} { set out {}; foreach n $nodes { lappend out [nodeDisp $n 2] "
+               "[nodeDisp $n 3] }; return $out }")
+        m.eval(f"proc ti_forces {{}} {{ set out {{}}; foreach e {{{els}}} {{ lappend out [eleForce $e] }}; "
+               "return [join $out] }")
+        self._sup_count = [len(n) for n in sup_nodes]
+        return _Mesh(np.array(xs), np.array(left), np.array(lengths), starts, mid_el, mid_nodes,
+                     sup_nodes, sup_el)
+
+    def _zero_state(self) -> dict:
+        n, ns = len(self.mesh.x), len(self.spec.spans)
+        return {"w": np.zeros(n), "theta": np.zeros(n), "mid_moment": np.zeros(ns),
+                "sup_moment": np.zeros(ns + 1), "reaction": np.zeros(ns + 1), "nodes": None,
+                "forces": True}
+
+    def _changed(self):
+        """The model's state has moved (a step, a static analysis): read it anew when asked."""
+        n = len(self.mesh.x)
+        self._state = {"w": np.zeros(n), "theta": np.zeros(n), "nodes": np.zeros(n, bool), "forces": False}
+
+    def _nodes(self, nodes: np.ndarray):
+        """Make the deflections and rotations of ``nodes`` (indices) current."""
+        st = self._state
+        if st["nodes"] is None:
+            return
+        need = np.unique(nodes[~st["nodes"][nodes]])
+        if len(need):
+            v = np.array(self.m.eval("ti_nodes {" + " ".join(str(i + 1) for i in need) + "}").split(), float)
+            st["w"][need], st["theta"][need] = v[0::2], v[1::2]
+            st["nodes"][need] = True
+
+    def _forces(self) -> dict:
+        """Mid-span moments, support moments and reactions of the current state."""
+        st = self._state
+        if st["forces"] is True:
+            return st
+        f = np.array(self.m.eval("ti_forces").split(), float).reshape(-1, 6)
+        row = {e: k for k, e in enumerate(self._force_elements)}
+        st["mid_moment"] = np.array([f[row[e], 5] for e in self.mesh.mid_elements])
+        st["sup_moment"] = np.array([f[row[e], 5] if end else -f[row[e], 2] for e, end in self.mesh.support_elements])
+        r = np.array([sum(f[row[e], i] for e, i in adj) for adj in self._sup_adj])
+        st["reaction"] = np.array([part.sum() for part in np.split(r, np.cumsum(self._sup_count)[:-1])])
+        st["forces"] = True
+        return st
+
+    def _locate(self, xi: np.ndarray):
+        """(element index, xi within it / its length, on the deck) of deck positions ``xi``."""
+        mesh = self.mesh
+        e = np.clip(np.searchsorted(mesh.x0, xi, side="right") - 1, 0, len(mesh.x0) - 1)
+        r = (xi - mesh.x0[e]) / mesh.length[e]
+        on = (xi >= 0.0) & (xi <= self.spec.length)
+        return e, np.clip(r, 0.0, 1.0), on
+
+    def deflection_at(self, xi) -> np.ndarray:
+        """Deck deflection (upward positive) at deck positions ``xi`` from the nodes' deflections
+        and rotations by the Hermite shape functions; 0 off the deck."""
+        xi = np.asarray(xi, float)
+        e, r, on = self._locate(xi)
+        n0 = self.mesh.left[e]
+        le = self.mesh.length[e]
+        self._nodes(np.concatenate([n0[on], n0[on] + 1]))
+        w, th = self._state["w"], self._state["theta"]
+        h1 = 1 - 3 * r ** 2 + 2 * r ** 3
+        h2 = le * r * (1 - r) ** 2
+        h3 = 3 * r ** 2 - 2 * r ** 3
+        h4 = le * r ** 2 * (r - 1)
+        z = h1 * w[n0] + h2 * th[n0] + h3 * w[n0 + 1] + h4 * th[n0 + 1]
+        return np.where(on, z, 0.0)
+
+    # ---- frequencies and damping ----------------------------------------------------------
+    def bending_frequencies(self, n: int = 6) -> np.ndarray:
+        """The first ``n`` bending frequencies, Hz (modes with vertical motion; the deck's
+        axial modes, which a vertical load does not excite, are left out). Before the first
+        step only (the eigen analysis replaces the transient one)."""
+        if self._analysis is not None:
+            raise RuntimeError("bending_frequencies: only before the first step")
+        want = n + 2 * len(self.spec.spans) + 4
+        nodes = len(self.mesh.x)
+        want = min(want, 2 * nodes - 2)
+        lam = np.atleast_1d(np.array(self.m.eigen("-fullGenLapack", want), float))
+        keep = []
+        for mode, lm in enumerate(lam, start=1):
+            vert = sum(abs(float(self.m.nodeEigenvector(i + 1, mode, 2))) for i in range(0, nodes, max(1, nodes // 40)))
+            horiz = sum(abs(float(self.m.nodeEigenvector(i + 1, mode, 1))) for i in range(0, nodes, max(1, nodes // 40)))
+            if vert > horiz:
+                keep.append(math.sqrt(max(lm, 0.0)) / (2 * math.pi))
+            if len(keep) == n:
+                break
+        self.m.wipeAnalysis()
+        return np.array(keep)
+
+    def _start_transient(self, h: float):
+        s, m = self.spec, self.m
+        f = self._frequencies = self.bending_frequencies(max(3, *s.damping_modes))
+        if s.damping_ratio > 0:
+            wi, wj = (2 * math.pi * f[k - 1] for k in s.damping_modes)
+            a0 = 2 * s.damping_ratio * wi * wj / (wi + wj)
+            a1 = 2 * s.damping_ratio / (wi + wj)
+            m.rayleigh(a0, 0.0, 0.0, a1)
+        m.constraints("Plain")
+        m.numberer("RCM")
+        m.system("BandSPD")
+        m.algorithm("Linear")
+        m.integrator("Newmark", 0.5, 0.25)
+        m.analysis("Transient")
+        self._analysis = ("transient", h)
+
+    def _load_script(self, xi: np.ndarray, force: np.ndarray) -> str:
+        e, r, on = self._locate(xi)
+        loads = "; ".join(f"eleLoad -ele {e[i] + 1} -type -beamPoint {-float(force[i])!r} {float(r[i])!r}"
+                         for i in range(len(xi)) if on[i] and force[i] != 0.0)
+        return f"remove loadPattern 1; pattern Plain 1 1 {{ {loads} }}"
+
+    # ---- static responses by the same model --------------------------------------------
+    def influence_lines(self, xi=None, per_element: int = 4) -> tuple[np.ndarray, dict]:
+        """Static responses to a unit downward force at deck positions ``xi`` (default: every
+        node and ``per_element - 1`` points inside each element): ``(xi, {"deflection": (n,
+        spans) mid-span deflections down, "moment": mid-span moments, "reaction": (n, spans +
+        1), "support_moment": (n, spans + 1)})``, one linear static analysis each. Before the
+        first step only; the model is put back at rest, undeformed."""
+        if self._analysis is not None:
+            raise RuntimeError("influence_lines: only before the first step")
+        if xi is None:
+            r = np.arange(per_element) / per_element
+            xi = np.concatenate([(self.mesh.x0[:, None] + r[None, :] * self.mesh.length[:, None]).ravel(),
+                                 [self.spec.length]])
+            xi = np.unique(np.concatenate([xi, self.spec.support_x]))
+        xi = np.asarray(xi, float)
+        m = self.m
+        m.constraints("Plain")
+        m.numberer("RCM")
+        m.system("BandSPD")
+        m.algorithm("Linear")
+        m.integrator("LoadControl", 1.0)
+        m.analysis("Static")
+        ns = len(self.spec.spans)
+        out = {"deflection": np.zeros((len(xi), ns)), "moment": np.zeros((len(xi), ns)),
+               "reaction": np.zeros((len(xi), ns + 1)), "support_moment": np.zeros((len(xi), ns + 1))}
+        one = np.ones(1)
+        for k, x in enumerate(xi):
+            m.eval(self._load_script(np.array([x]), one) + "; analyze 1")
+            self._changed()
+            st = self._forces()
+            self._nodes(np.array(self.mesh.mid_nodes))
+            out["deflection"][k] = -st["w"][self.mesh.mid_nodes]
+            out["moment"][k] = st["mid_moment"]
+            out["reaction"][k] = st["reaction"]
+            out["support_moment"][k] = st["sup_moment"]
+        m.eval("remove loadPattern 1; pattern Plain 1 1 {}")
+        m.wipeAnalysis()
+        m.eval("reset")
+        m.setTime(0.0)
+        self._state = self._zero_state()
+        return xi, out
+
+    def static_maxima(self, offsets, loads, step: float = 0.02) -> dict:
+        """Maxima over the truck's positions of the static responses to its wheel ``loads`` at
+        ``offsets`` (relative to wheel 1, negative behind), from the influence lines: per span
+        the mid-span deflection and moment (largest), per support the moment (smallest: the
+        hogging one) and the reaction (largest)."""
+        offsets, loads = np.asarray(offsets, float), np.asarray(loads, float)
+        if self._il is None:
+            self._il = self.influence_lines()
+        xi, il = self._il
+        s = np.arange(0.0, self.spec.length - offsets.min() + step, step)
+        s = np.concatenate([s, *[xm - offsets for xm in self.spec.support_x[:-1] + 0.5 * np.array(self.spec.spans)],
+                            *[xs - offsets for xs in self.spec.support_x]])
+        pos = s[:, None] + offsets[None, :]
+        on = (pos >= 0) & (pos <= self.spec.length)
+
+        def response(line):
+            return np.stack([(loads * np.where(on, np.interp(pos, xi, line[:, j]), 0.0)).sum(axis=1)
+                             for j in range(line.shape[1])], axis=1)
+        return {"deflection": response(il["deflection"]).max(axis=0),
+                "moment": response(il["moment"]).max(axis=0),
+                "support_moment": response(il["support_moment"]).min(axis=0),
+                "reaction": response(il["reaction"]).max(axis=0)}
+
+    # ---- the slave protocol --------------------------------------------------------------
+    def variable(self, name: str) -> int:
+        try:
+            return self._index[name]
+        except KeyError:
+            raise KeyError(f"the OpenSees bridge has no variable {name!r}") from None
+
+    def real_port(self, names: list[str]) -> _Port:
+        return _Port(self, names)
+
+    def _write(self, index, values, derivative=False):
+        if not np.all(np.isfinite(values)):
+            bad = [self.names[i] for i, v in zip(index, values) if not math.isfinite(v)]
+            raise ValueError(f"the OpenSees bridge: a non-finite input {', '.join(bad)}")
+        nw = self.nw
+        for i, v in zip(index, values):
+            if i < nw:
+                (self.dxdt if derivative else self.x)[i] = v
+            elif i < 2 * nw and not derivative:
+                self.force[i - nw] = v
+            elif not derivative or i >= 2 * nw:
+                raise ValueError(f"the OpenSees bridge: {self.names[i]} is not an input"
+                                 + (" with a derivative" if derivative else ""))
+
+    def _read(self, index) -> np.ndarray:
+        nw, ns = self.nw, len(self.spec.spans)
+        z = self.deflection_at(self.x - self.start)
+        self._nodes(np.array(self.mesh.mid_nodes))
+        st = self._forces()
+        outputs = np.concatenate([z, np.column_stack([-st["w"][self.mesh.mid_nodes], st["mid_moment"]]).ravel(),
+                                  np.column_stack([st["reaction"], st["sup_moment"]]).ravel()])
+        values = np.concatenate([self.x, self.force, outputs])
+        assert len(values) == 3 * nw + 2 * ns + 2 * (ns + 1)
+        return values[index]
+
+    def setup_experiment(self, t0: float = 0.0):
+        self.time = float(t0)
+
+    def enter_initialization(self):
+        pass
+
+    def exit_initialization(self):
+        pass
+
+    def do_step(self, h: float):
+        if self._analysis is None:
+            self._start_transient(h)
+        x_end = self.x + self.dxdt * h - self.start
+        ok = self.m.eval(self._load_script(x_end, self.force) + f"; analyze 1 {float(h)!r}")
+        if str(ok).strip() not in ("0", ""):
+            raise RuntimeError(f"the OpenSees bridge: the transient step at t = {self.time:g} failed ({ok})")
+        self.dxdt[:] = 0.0                   # derivatives hold for one step, as the FMUs'
+        self.time += h
+        self.steps += 1
+        self._changed()
+
+    def terminate(self):
+        try:
+            self.m.wipe()
+        except Exception:
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.terminate()
+
+    @property
+    def frequencies(self) -> np.ndarray | None:
+        """The bending frequencies the Rayleigh damping was set from (after the first step)."""
+        return self._frequencies
+
+
+# ---- a truck crossing the deck in the master's loop ------------------------------------
+
+def recorded(spec: BridgeSpec) -> tuple[str, ...]:
+    ns = len(spec.spans)
+    return tuple([f"midspan[{j}].{q}" for j in range(1, ns + 1) for q in ("deflection", "moment")]
+                 + [f"support[{k}].{q}" for k in range(1, ns + 2) for q in ("reaction", "moment")])
+
+
+@dataclass
+class CrossingResult:
+    case: object                   # harness.cases.Case of the crossing
+    spec: BridgeSpec
+    start: float                   # road x of the first support
+    truck: object                  # master.Result of the truck
+    bridge: object                 # master.Result of the bridge's recorded outputs
+    static: dict                   # OpenSeesBridge.static_maxima of the truck's static loads
+    frequencies: np.ndarray        # bending frequencies, Hz
+    seconds: float                 # wall time of the stepping loop
+
+    def amplification(self) -> dict:
+        """Dynamic / static maxima per span (``deflection``, ``moment`` at mid-span) and per
+        internal support of a continuous deck (``support_moment``, the hogging one)."""
+        ns = len(self.spec.spans)
+        out = {"deflection": np.array([self.bridge[f"midspan[{j}].deflection"].max() for j in range(1, ns + 1)])
+               / self.static["deflection"],
+               "moment": np.array([self.bridge[f"midspan[{j}].moment"].max() for j in range(1, ns + 1)])
+               / self.static["moment"]}
+        if self.spec.supports == "continuous" and ns > 1:
+            out["support_moment"] = (np.array([self.bridge[f"support[{k}].moment"].min() for k in range(2, ns + 1)])
+                                     / self.static["support_moment"][1:-1])
+        return out
+
+
+def crossing_run(case, spec: BridgeSpec, outputs: list[str] | None = None, order: str = "gauss-seidel",
+                 interpolate: bool = True, settle: float = 0.5) -> CrossingResult:
+    """A truck (the case's truck FMU, on its road FMU) crossing the OpenSees deck of ``spec``:
+    the case is moved so that the first support is ``spec.approach`` ahead of the front wheel
+    and runs until the last axle has left the deck + ``settle`` s (coupling.crossing); the
+    deck is an :class:`harness.master.Extra` with the bridge FMU's connections."""
+    from .cases import wheel_offsets
+    from .coupling import bridge_extra, crossing
+    from .fmu import FMUInstance
+    from .master import Speed, fmu_path, run, wheel_count
+    offsets = wheel_offsets(case.truck, case.truck_params)
+    case, start = crossing(case, offsets, spec.approach, spec.length, settle)
+    road = FMUInstance(fmu_path("RoadProfile"), "road", case.road_params)
+    truck = FMUInstance(fmu_path(case.truck), "truck", {**case.truck_params, "startPosition": case.start_position})
+    try:
+        nw = wheel_count(truck)
+        deck = OpenSeesBridge(spec, start, nw)
+        deck._il = deck.influence_lines()          # the static model, before the transient
+        road.initialize()
+        res = run(case.truck, road, Speed(case.speed), case.t_end, case.dt, outputs=outputs,
+                  interpolate=interpolate, truck_instance=truck, rate=case.road_rate, order=order,
+                  extras=[bridge_extra(deck, nw, recorded(spec))], engine="python")
+        loads = np.array([truck.get(f"wheel[{i}].tireForceStatic") for i in range(1, nw + 1)])
+        static = deck.static_maxima(offsets, loads)
+        return CrossingResult(case, spec, start, res, res.extras[0], static, deck.frequencies,
+                              res.loop_seconds)
+    finally:
+        truck.terminate()
+        road.terminate()
+
+
+# ---- `truck-impact bridge --engine opensees --spec SPEC` ---------------------------------
+
+def cmd_bridge(a) -> int:
+    """The ``bridge`` subcommand on the OpenSees deck (called by harness.ssp.cmd_bridge)."""
+    import dataclasses
+
+    from .common import InputError, csv_text, write_atomic
+    from .ssp import MPH, case_from_args
+    why = available()
+    if why:
+        raise InputError(why)
+    if not a.spec:
+        raise InputError("--engine opensees needs --spec BRIDGE.toml (e.g. examples/bridge-2span.toml)")
+    for name in ("span", "bridge_set", "crawl"):
+        if getattr(a, name, None):
+            raise InputError(f"--{name.replace('_', '-')} is the bridge FMU's: with --engine opensees "
+                             "the deck is the --spec file's (and the static reference its static analysis)")
+    try:
+        spec = BridgeSpec.load(a.spec)
+        if a.approach is not None:
+            spec = dataclasses.replace(spec, approach=a.approach)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    case = case_from_args(a)
+    res = crossing_run(case, spec)
+    case = res.case
+    steps = len(res.bridge.t) - 1
+    print(f"{case.truck} at {case.speed:.3f} m/s ({case.speed / MPH:.1f} mph), road {dict(case.road)}, "
+          f"dt = {case.dt:g} s")
+    print(f"bridge (OpenSees): {len(spec.spans)} span(s) {' + '.join(f'{x:g}' for x in spec.spans)} m "
+          f"{spec.supports}, first support at x = {res.start:g} m, EI = {spec.E * spec.I:.4g} N.m2, "
+          f"m = {spec.mass:g} kg/m, elements <= {spec.element_size:g} m, Rayleigh {spec.damping_ratio:g} "
+          f"at modes {spec.damping_modes[0]} and {spec.damping_modes[1]}, f = "
+          + ", ".join(f"{f:.3f}" for f in res.frequencies) + " Hz")
+    amp = res.amplification()
+    print(f"{'':<24} {'dynamic max':>12} {'static max':>12} {'amplification':>14}")
+    for j in range(len(spec.spans)):
+        w = res.bridge[f"midspan[{j + 1}].deflection"].max()
+        m = res.bridge[f"midspan[{j + 1}].moment"].max()
+        print(f"{f'span {j + 1} deflection mm':<24} {w * 1e3:12.4f} {res.static['deflection'][j] * 1e3:12.4f} "
+              f"{amp['deflection'][j]:14.4f}")
+        print(f"{f'span {j + 1} moment kN.m':<24} {m / 1e3:12.2f} {res.static['moment'][j] / 1e3:12.2f} "
+              f"{amp['moment'][j]:14.4f}")
+    for k, ratio in enumerate(amp.get("support_moment", ()), start=2):
+        m = res.bridge[f"support[{k}].moment"].min()
+        print(f"{f'support {k} moment kN.m':<24} {m / 1e3:12.2f} {res.static['support_moment'][k - 1] / 1e3:12.2f} "
+              f"{ratio:14.4f}")
+    print(f"run time: {res.seconds:.2f} s for {steps} steps ({res.seconds / steps * 1e3:.3f} ms per step), "
+          "Python loop")
+    if a.out:
+        write_atomic(Path(a.out), csv_text(["time"] + res.bridge.names + res.truck.names,
+                                           [res.truck.t, res.bridge.data, res.truck.data]))
+        print(f"histories: {a.out}")
+    return 0
+
+
+__all__ = ["BridgeSpec", "OpenSeesBridge", "CrossingResult", "cmd_bridge", "crossing_run", "recorded", "available",
+           "SUPPORTS"]
