@@ -46,13 +46,15 @@ DISPLAY_UNITS = {
     "m/s": {"mph": 1.0 / MPH},
     "m": {"in": 1.0 / INCH},
     "N.m": {"kip.ft": 1.0 / (KIP * 12 * INCH)},
+    "N/m": {"kip/in": INCH / KIP},
 }
-# Which variables show in them (a variable's own display_unit wins): every force in kip and
-# moment in kip.ft, the speed in mph, vertical displacements and heights (z..., ...deflection,
+# Which variables show in them (a variable's own display_unit wins): every force in kip,
+# moment in kip.ft and stiffness in kip/in, the speed in mph, vertical displacements and heights (z..., ...deflection,
 # ...Deflection, bumpHeight, modal coordinates) in inches; lengths along the road stay in m.
 DISPLAY_RULES = [
     ("N", r".*", "kip"),
     ("N.m", r".*", "kip.ft"),
+    ("N/m", r".*", "kip/in"),
     ("m/s", r"speed", "mph"),
     ("m", r"(.*\.)?z\w*|.*[dD]eflection|\w*Height|mode\[\d+\]\.q", "in"),
 ]

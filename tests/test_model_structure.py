@@ -219,12 +219,14 @@ def test_display_units():
     assert DISPLAY_UNITS["m/s"]["mph"] * 0.44704 == pytest.approx(1, rel=1e-15)
     assert DISPLAY_UNITS["N"]["kip"] * 1000 * 0.45359237 * 9.80665 == pytest.approx(1, rel=1e-14)
     assert DISPLAY_UNITS["N.m"]["kip.ft"] * 1000 * 0.45359237 * 9.80665 * 0.3048 == pytest.approx(1, rel=1e-14)
+    assert DISPLAY_UNITS["N/m"]["kip/in"] * 1000 * 0.45359237 * 9.80665 / 0.0254 == pytest.approx(1, rel=1e-14)
 
 
 @pytest.mark.parametrize("model,name,unit,display", [
     ("HS20_44", "speed", "m/s", "mph"), ("HS20_44", "wheel[3].tireForce", "N", "kip"),
     ("HS20_44", "wheel[3].zRoad", "m", "in"), ("HS20_44", "wheel[3].x", "m", None),
     ("RoadProfile", "bumpHeight", "m", "in"), ("Bridge", "midspan.moment", "N.m", "kip.ft"),
+    ("H20_44", "axle[1].tireStiffness", "N/m", "kip/in"),
     ("Bridge", "span", "m", None),
 ])
 def test_display_unit_of(fmus, model, name, unit, display):
