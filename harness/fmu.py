@@ -55,7 +55,10 @@ def load(path: str | Path):
 
 
 def cleanup():
+    """Free the pooled instances (:func:`pooled`) and remove the extracted FMUs."""
     with _lock:
+        for free in _pools:
+            _free_pool(free)
         for unzip, _ in _extracted.values():
             shutil.rmtree(unzip, ignore_errors=True)
         _extracted.clear()
@@ -242,6 +245,7 @@ class FMUInstance:
 
 
 _pool = threading.local()
+_pools: list[dict] = []      # every thread's pool, for cleanup()
 
 
 @contextlib.contextmanager
@@ -256,6 +260,8 @@ def pooled(path: str | Path, name: str = "instance", params: dict | None = None)
     free = getattr(_pool, "free", None)
     if free is None:
         free = _pool.free = {}
+        with _lock:
+            _pools.append(free)
         atexit.register(_free_pool, free)
     ready = free.setdefault(key, [])
     inst = ready.pop() if ready else None

@@ -208,3 +208,13 @@ def test_fast_loop_raises_the_python_loops_error_for_an_extra(fmus, fault):
     assert fast == slow
     print(fast[0])
     assert ("Bridge.fmu: doStep at t = 0" if fault == "bridge step" else "setReal of dampingRatio") in fast[0]
+
+
+def test_cleanup_frees_the_pool(fmus):
+    from harness.fmu import cleanup, pooled
+    with pooled(fmus["H20_44"], "t") as a:
+        pass
+    cleanup()
+    assert not a._alive
+    with pooled(fmus["H20_44"], "t") as b:
+        assert b is not a and b._alive
