@@ -54,10 +54,12 @@ SANITIZE_FLAGS = ["-shared", "-fPIC", "-O1", "-g", "-std=c99", "-Wall", "-Wextra
 # linux64 binary.
 # darwin64 is one universal (fat) dylib of an x86_64 and an arm64 build: FMI 2.0 has only
 # darwin64 for macOS, and fmpy (like most FMI 2 importers) loads binaries/darwin64 on Apple
-# silicon too, so both kinds of Mac find their code in the one folder they look in.
+# silicon too, so both kinds of Mac find their code in the one folder they look in. Oldest
+# systems: macOS 10.13 (x86_64), 11.0 (arm64, the first on Apple silicon); zig's default would
+# be its own SDK's macOS, which older Macs refuse to load.
 CROSS = {
     "win64": (("x86_64-windows-gnu",), ".dll"),
-    "darwin64": (("x86_64-macos", "aarch64-macos"), ".dylib"),
+    "darwin64": (("x86_64-macos.10.13", "aarch64-macos.11.0"), ".dylib"),
     "linux64": (("x86_64-linux-gnu.2.17",), ".so"),
     "aarch64-linux": (("aarch64-linux-gnu.2.17",), ".so"),
 }

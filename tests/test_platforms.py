@@ -164,7 +164,8 @@ def test_every_binary_exports_exactly_the_api(cross_fmus, model, plat, tmp_path)
 
 @need_zig
 def test_darwin64_is_one_universal_dylib_of_both_builds(cross_fmus, tmp_path):
-    """The fat file holds two complete images, each at a page-aligned offset."""
+    """The fat file holds two complete images, each at a page-aligned offset, for macOS 10.13
+    (x86_64) and 11.0 (arm64) on."""
     path = binary(cross_fmus["H20_44"], "H20_44", "darwin64", tmp_path)
     fat = lief.MachO.parse(str(path))
     assert fat.size == 2
@@ -177,6 +178,10 @@ def test_darwin64_is_one_universal_dylib_of_both_builds(cross_fmus, tmp_path):
         assert data[off:off + 4] == b"\xcf\xfa\xed\xfe"  # a thin 64-bit Mach-O starts here
         ids = [lib.name for lib in b.libraries if lib.command == lief.MachO.LoadCommand.TYPE.ID_DYLIB]
         assert ids == ["@rpath/H20_44.dylib"]  # not the build folder's path
+        # loads on macOS 10.13 (Intel) and 11.0 (Apple silicon) and later
+        minos = b.build_version.minos if b.has_build_version else b.version_min.version
+        arm = b.header.cpu_type == lief.MachO.Header.CPU_TYPE.ARM64
+        assert list(minos) == ([11, 0, 0] if arm else [10, 13, 0])
 
 
 def fmpy_cli() -> str:
