@@ -29,6 +29,7 @@ import fuzz_fmi as F  # noqa: E402
 
 MODELS = build_fmu.discover()
 SLICE_SEEDS = range(0, 50)  # x 200 calls: 10,000 fuzzed calls per FMU, plus a quarter of the String sweep
+EDGE_SEEDS = range(F.EDGE_BASE, F.EDGE_BASE + 6)  # edge-of-stability sequences
 OK, DISCARD, ERROR = F.OK, F.DISCARD, F.ERROR
 
 
@@ -49,10 +50,18 @@ def test_fuzz_slice_finds_nothing(described, model):
     fmus, work = described
     fmu = fmus[model]
     sweep = list(range(-1, -len(F.string_combos(fmu)) - 1, -1))[::4]  # a quarter; the script runs all
-    st = F.run_fuzz(fmu, [*sweep, *SLICE_SEEDS], 200, jobs=2, timeout=300, env=fuzz_env(), work=work)
+    st = F.run_fuzz(fmu, [*sweep, *EDGE_SEEDS, *SLICE_SEEDS], 200, jobs=2, timeout=300, env=fuzz_env(),
+                    work=work)
     print("\n" + F.report(model, st))
     assert st.get("calls", 0) >= 200 * len(SLICE_SEEDS)
-    assert st.get("sequences") == len(sweep) + len(SLICE_SEEDS)
+    assert st.get("sequences") == len(sweep) + len(EDGE_SEEDS) + len(SLICE_SEEDS)
+    # forged states (checksum recomputed) were tried, and run from when accepted; the edge
+    # sequences initialized and stepped (for a truck: at the solverStep limit it names)
+    assert st.get("forged_states", 0) >= 20 and st.get("forged_accepted", 0) > 0
+    assert st.get("edge_sequences") == len(EDGE_SEEDS) and st.get("edge_initialized", 0) > 0
+    assert st.get("forged_refused", 0) > 0
+    if any(v.name == "wheel[1].zRoad" for v in fmu.vars):      # a truck: RK4 has a limit
+        assert st.get("edge_limits_found", 0) >= 4
     found = {k: st.get(k, 0) for k in F.FINDINGS if st.get(k, 0)}
     assert not found, F.report(model, st)
     # the slice reaches the interesting places, not only the front door

@@ -15,7 +15,10 @@ legal and illegal call orders, valid / out-of-range / wrong-type value reference
 zero, negative, huge, NaN and infinite values, step sizes that are zero, negative, huge or
 do not start at the FMU's time, String values that are empty, very long, missing or binary
 files, NULL arrays with a count, FMU states saved, restored, serialized and deserialized
-(also truncated or corrupted buffers), then frees everything. Arrays and buffers handed to
+(also truncated or corrupted buffers, and forged ones: fields, counts and Strings changed and
+the checksum recomputed), then frees everything. Edge-of-stability sequences (seeds from
+1,000,000,000) scale stiffnesses, masses and damping by up to 10^6, find the largest stable
+solverStep from the FMU's own refusal and run just below and above it over small bumps. Arrays and buffers handed to
 the FMU are malloc'ed to their exact size, so an over-read is caught by AddressSanitizer.
 
 Sequences run in worker processes; a worker that dies (signal, sanitizer report) or stops
@@ -25,12 +28,17 @@ Findings counted (any of them makes the exit status 1):
   crashes, hangs          the worker died / exceeded the time limit in that sequence
   nan_outputs             a NaN output (or calculated parameter) read with fmi2OK
   inf_outputs             the same for +-inf
+  absurd_outputs          in an edge-of-stability sequence, an output read with fmi2OK more
+                          than 1e6 times its value after initialization: a diverged solution
+                          passed off as a result
   unlogged_errors         fmi2Error / fmi2Discard / fmi2Fatal (or fmi2Instantiate -> NULL)
                           without a logged message
   accepted_illegal        fmi2OK for a call FMI 2.0 forbids in every state the FMU may be
                           in, or for arguments that cannot be valid (unknown value
                           reference, wrong type, NULL array with a count, step <= 0, ...)
   corrupt_state_accepted  a corrupted or truncated serialized state was deserialized
+                          (forged states, with their checksum recomputed, may be accepted
+                          when what they changed is valid: they must then run safely)
   bad_messages            a logged message with an unescaped '%' (the logger is printf-like)
   bad_returns             a Boolean read that is not 0/1, a NULL String, a wrong version
   not_reproduced          a restored FMU state, stepped with the same inputs, gave other
@@ -50,6 +58,7 @@ import random
 import re
 import selectors
 import shutil
+import struct
 import subprocess
 import sys
 import tempfile
@@ -66,8 +75,22 @@ ROOT = Path(__file__).resolve().parent.parent
 
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
 STATUS_NAMES = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
-FINDINGS = ("crashes", "hangs", "nan_outputs", "inf_outputs", "unlogged_errors", "accepted_illegal",
-            "corrupt_state_accepted", "bad_messages", "bad_returns", "not_reproduced", "fuzzer_errors")
+FINDINGS = ("crashes", "hangs", "nan_outputs", "inf_outputs", "absurd_outputs", "unlogged_errors",
+            "accepted_illegal", "corrupt_state_accepted", "bad_messages", "bad_returns",
+            "not_reproduced", "fuzzer_errors")
+# an fmi2OK that lies: a result that is not one (the figure of docs/reliability.md)
+LYING_OK = ("nan_outputs", "inf_outputs", "absurd_outputs", "accepted_illegal", "corrupt_state_accepted")
+# Seeds from EDGE_BASE on are edge-of-stability sequences (Sequence.run_edge).
+EDGE_BASE = 1_000_000_000
+# The project's serialized FMU states (fmu_src/common/fmi2_slave.c): magic, GUID + NUL,
+# uint32 sizeof(SlaveData), SlaveData, Strings (uint32 length or 0xFFFFFFFF, bytes), then a
+# 64-bit FNV-1a checksum of all that, which anybody can recompute: forged states test
+# what the FMU checks beyond it.
+STATE_MAGIC = b"TRUCKFM1"
+# an output more than this many times its value after initialization (or the floor of its
+# unit) after steps over small road heights: a diverged solution returned with fmi2OK
+ABSURD_FACTOR = 1e6
+ABSURD_FLOOR = {"N": 1e3, "N.m": 1e3, "m": 1.0, "m/s": 1.0, "rad": 0.1, "rad/s": 1.0}
 
 # FMI 2.0 co-simulation states: Instantiated, iNitialization mode, Step complete, Terminated,
 # Error. Where each function may be called (FMI 2.0.4, section 4.2.4, the states this FMU
@@ -94,6 +117,7 @@ class Var:
     start: object = None
     description: str = ""
     min: float | None = None
+    unit: str = ""
 
 
 @dataclass
@@ -169,7 +193,8 @@ def describe(fmu_path: Path, work: Path) -> Fmu:
         variables.append(Var(sv.get("name"), int(sv.get("valueReference")), type_,
                              sv.get("causality", "local"), sv.get("variability", "continuous"),
                              _start(t, type_), sv.get("description", ""),
-                             float(t.get("min")) if t.get("min") is not None else None))
+                             float(t.get("min")) if t.get("min") is not None else None,
+                             t.get("unit", "")))
     res = unzip / "resources"
     return Fmu(fmu_path.stem, str(fmu_path), str(unzip),
                str(unzip / "binaries" / "linux64" / f"{ident}.so"), root.get("guid"),
@@ -965,8 +990,88 @@ class Sequence:
         finally:
             libc.free(buf)
 
+    def forge(self, data: bytes) -> tuple[bytes, str] | None:
+        """A state of the project's layout changed where a checksum cannot see it: fields of
+        SlaveData (ints: counts, indices, codes, flags; doubles: NaN, inf, huge), a String
+        made NULL, cut, lengthened or given a NUL byte; the checksum recomputed."""
+        r = self.rng
+        guid_end = data.find(b"\0", len(STATE_MAGIC))
+        if not data.startswith(STATE_MAGIC) or guid_end < 0 or len(data) < guid_end + 13:
+            return None
+        head = guid_end + 1 + 4
+        size = int.from_bytes(data[head - 4:head], "little")
+        b = bytearray(data[:-8])
+        if head + size > len(b):
+            return None
+        # SlaveData {int state; double time; double r[NR], dr[NR]; int i[NI], b[NB];
+        # int initialized, outputs_stale; ModelState m} (the counts from the model description)
+        nr, ni, nb = (max(1, len(self.by_type[t])) for t in ("Real", "Integer", "Boolean"))
+        flags = 16 + 16 * nr + 4 * ni + 4 * nb
+        model = (flags + 8 + 7) // 8 * 8
+        kind = r.choice(["forge_int", "forge_real", "forge_string", "forge_tail", "forge_header",
+                         "forge_output", "forge_model", "forge_model"])
+        if kind == "forge_header":        # state code, time, flags
+            k, fmt = r.choice([(0, "<i"), (8, "<d"), (flags, "<i"), (flags + 4, "<i")])
+            struct.pack_into(fmt, b, head + k, r.choice([-1, 2, 3, 512, 1 << 30]) if fmt == "<i"
+                             else r.choice([NAN, INF, -INF, 1e308]))
+        elif kind == "forge_output":      # an output or calculated parameter
+            reals = sorted(self.by_type["Real"], key=lambda v: v.vr)
+            outs = [j for j, v in enumerate(reals) if v.causality in ("output", "calculatedParameter")]
+            if not outs:
+                return None
+            struct.pack_into("<d", b, head + 16 + 8 * r.choice(outs), r.choice([NAN, INF, -1e308]))
+        elif kind == "forge_model" and size > model + 16:   # the model's counts come first
+            k = model + 4 * (r.randrange(4) if r.random() < 0.7 else r.randrange((size - model) // 4))
+            struct.pack_into("<i", b, head + k, r.choice([-5, -1, 0, 13, 100, 100_000, 2**31 - 1]))
+        elif kind == "forge_int":
+            for _ in range(r.randint(1, 3)):
+                k = head + 4 * r.randrange(size // 4)
+                b[k:k + 4] = r.choice([-1, -5, 0, 1, 2, 3, 7, 13, 512, 100_000, 2**31 - 1,
+                                       -2**31]).to_bytes(4, "little", signed=True)
+        elif kind == "forge_real":
+            for _ in range(r.randint(1, 3)):
+                k = head + 8 * r.randrange(size // 8)
+                b[k:k + 8] = struct.pack("<d", r.choice([NAN, INF, -INF, 1e308, -1e308, 1e6, -1e3,
+                                                         0.0, 5e-324]))
+        elif kind == "forge_tail":        # the model's part: the end of SlaveData
+            k = head + size - 8 * r.randint(1, min(400, size // 8))
+            b[k:k + 8] = struct.pack("<d", r.choice([NAN, INF, 1e6, -1e6, 1e308, 50.0]))
+        else:
+            strings, k = [], head + size
+            while k + 4 <= len(b):
+                n = int.from_bytes(b[k:k + 4], "little")
+                strings.append((k, 0 if n == 0xFFFFFFFF else n, n == 0xFFFFFFFF))
+                k += 4 + (0 if n == 0xFFFFFFFF else n)
+            if not strings:
+                return None
+            k, n, _ = r.choice(strings)
+            what = r.choice(["null", "nul", "long", "cut"])
+            if what == "null":
+                new = (0xFFFFFFFF).to_bytes(4, "little")
+            elif what == "nul" and n:
+                text = bytearray(b[k + 4:k + 4 + n])
+                text[r.randrange(n)] = 0
+                new = n.to_bytes(4, "little") + bytes(text)
+            elif what == "long":
+                m = r.choice([1000, 100_000])
+                new = m.to_bytes(4, "little") + bytes(b[k + 4:k + 4 + n]) + b"x" * (m - n if m > n else 0)
+                new = new[:4 + m]
+            else:
+                new = (n // 2).to_bytes(4, "little") + bytes(b[k + 4:k + 4 + n // 2])
+            b[k:k + 4 + n] = new
+            kind = f"forge_string_{what}"
+        body = bytes(b)
+        h = 14695981039346656037
+        for byte in body:       # FNV-1a 64, as fmi2_slave.c computes it
+            h = ((h ^ byte) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+        return body + struct.pack("<Q", h), kind
+
     def corrupt(self, data: bytes) -> tuple[bytes, str]:
         r = self.rng
+        if r.random() < 0.4:
+            forged = self.forge(data)
+            if forged:
+                return forged
         kind = r.choice(["truncate", "flip", "flip", "flip_header", "append", "random", "empty",
                          "zero", "int32", "int32", "fill"])
         b = bytearray(data)
@@ -1013,6 +1118,9 @@ class Sequence:
                         f"{', into a saved state' if reuse else ''}{', NULL buffer' if nullbuf else ''}")
         if nullbuf:
             self.expect_error(res, "fmi2DeSerializeFMUstate", "the buffer is NULL")
+        elif kind.startswith("forge"):
+            self.stats.add("forged_states")
+            self.stats.add("forged_refused" if res != OK else "forged_accepted")
         elif kind != "intact" and res == OK:
             self.finding("corrupt_state_accepted", f"a {kind} buffer of {len(data)} bytes")
         if res == OK and not nullbuf:
@@ -1023,6 +1131,17 @@ class Sequence:
             entry[3] = inst.uid          # the new state is the deserializing instance's
             if not reuse:
                 self.handles.append(entry)
+            if kind.startswith("forge"):  # an accepted forgery must be safe to run from
+                if self.call(inst, "fmi2SetFMUstate", inst.c, entry[0], describe="forged") != OK:
+                    return
+                inst.states, inst.time = set(ALL_STATES), None
+                t = self.arena.empty(c_double, 1)   # the time the forged state says it is at
+                if self.call(inst, "fmi2GetRealStatus", inst.c, 2, t, describe="forged") == OK:
+                    inst.time = t[0]
+                    if self.call(inst, "fmi2DoStep", inst.c, t[0], 0.005, 1, describe="forged") == OK:
+                        inst.states, inst.time = {"S"}, t[0] + 0.005
+                self.arena.free()
+                self.op_get(inst, "Real")
 
     def step_and_read(self, inst, inputs, derivs, h):
         """Set the Real inputs and derivatives, step, read every Real output; None if refused."""
@@ -1119,6 +1238,108 @@ class Sequence:
             self.cleanup()
         self.stats.add("sequences")
 
+    # -- the edge of stability -----------------------------------------------------------------
+    def run_edge(self):
+        """Parameters at the edge of stability (a seed from EDGE_BASE on): some positive Real
+        parameters (stiffnesses, masses, lengths) scaled by 10^-6 .. 10^6, damping from 0 to
+        10^6, and for an FMU with a solver step parameter, the largest stable step read from
+        the FMU's own refusal of a far too large one ("stable for steps up to X s"), then
+        steps just below and just above it. Each set that initializes is driven over small
+        road heights: every output read with fmi2OK must be finite and not absurd."""
+        r = self.rng
+        params = [v for v in self.by_type["Real"]
+                  if v.causality == "parameter" and isinstance(v.start, float)]
+        step_p = next((v for v in params if v.unit == "s" and re.search(r"[sS]tep$", v.name)), None)
+        damping = [v for v in params if "damping" in v.name.lower()]
+        scalable = [v for v in params if v.start > 0 and v is not step_p and v not in damping]
+        values = {}
+        for v in r.sample(scalable, min(len(scalable), r.randint(0, 4))):
+            values[v.name] = v.start * 10.0 ** r.choice([-6, -3, -1, 1, 3, 6, r.uniform(-3, 3)])
+        for v in damping:
+            if r.random() < 0.7:
+                values[v.name] = r.choice([0.0, 0.01, 0.5, 1.0, 10.0, 1e3, 1e6])
+        try:
+            inst = self.new_slot()
+            if not self.instantiate(inst):
+                return
+            limit = None
+            if step_p:
+                n0 = len(inst.messages)
+                self.edge_init(inst, {**values, step_p.name: 1.0})
+                found = re.search(r"stable for steps up to ([0-9.eE+-]+) s",
+                                  " ".join(m for _, _, m in inst.messages[n0:]))
+                if found:
+                    limit = float(found.group(1))
+                    self.stats.add("edge_limits_found")
+            factors = [None] if limit is None else r.sample([0.5, 0.9, 0.99, 0.999, 1.001, 1.01, 1.5], 3)
+            for f in factors:
+                trial = dict(values)
+                if f is not None:
+                    trial[step_p.name] = limit * f
+                self.op_reset(inst)
+                if inst.states != {"I"}:
+                    return
+                if not self.edge_init(inst, trial):
+                    self.stats.add("edge_refused")
+                    continue
+                self.stats.add("edge_initialized")
+                if f is not None and f > 1.0:
+                    self.stats.add("edge_accepted_above_limit")
+                # at most 1000 substeps of the solver step per communication step
+                max_h = 1000 * trial.get(step_p.name, step_p.start) if step_p else math.inf
+                self.edge_drive(inst, r.randint(50, 200), max_h)
+        finally:
+            self.cleanup()
+        self.stats.add("sequences")
+        self.stats.add("edge_sequences")
+
+    def edge_init(self, inst, values: dict) -> bool:
+        """Set the Real parameters (by name), set up and initialize: True if it succeeded."""
+        by_name = {v.name: v for v in self.by_type["Real"]}
+        for name, x in values.items():
+            v = by_name[name]
+            self.call(inst, "fmi2SetReal", inst.c, self.arena.array(c_uint, [v.vr]), 1,
+                      self.arena.array(c_double, [x]), describe=f"{v.name} = {x!r}")
+        self.arena.free()
+        self.call(inst, "fmi2SetupExperiment", inst.c, 0, 0.0, 0.0, 0, 0.0)
+        self.op_enter_init(inst)
+        return inst.states == {"N"} and self.transition(inst, "fmi2ExitInitializationMode", "S") == OK
+
+    def edge_drive(self, inst, n_steps: int, max_h: float):
+        """Steps over small road heights (inputs in m: 0 to 2 cm, a few steps in every 20;
+        in m/s: one speed up to 30 m/s; others at their start values)."""
+        r = self.rng
+        ins = [v for v in self.by_type["Real"] if v.causality == "input"]
+        outs = [v for v in self.by_type["Real"] if v.causality in ("output", "calculatedParameter")]
+        vr_in, vr_out = [v.vr for v in ins], [v.vr for v in outs]
+        speed, h = r.uniform(0.0, 30.0), min(max_h, r.choice([1e-3, 5e-3, 0.01, 0.02]))
+        base = None
+        for k in range(n_steps):
+            vals = [speed if v.unit == "m/s" else
+                    (r.choice([0.0, 0.01, 0.02, -0.01]) if k % 20 < 4 else 0.0) if v.unit == "m" else
+                    (v.start if isinstance(v.start, float) else 0.0) for v in ins]
+            if ins:
+                self.call(inst, "fmi2SetReal", inst.c, self.arena.array(c_uint, vr_in), len(ins),
+                          self.arena.array(c_double, vals), describe="edge inputs")
+            val = self.arena.empty(c_double, len(outs))
+            if outs and self.call(inst, "fmi2GetReal", inst.c, self.arena.array(c_uint, vr_out),
+                                  len(outs), val, describe="edge outputs") == OK:
+                got = [val[j] for j in range(len(outs))]
+                base = base or got
+                for v, x, x0 in zip(outs, got, base):
+                    floor = ABSURD_FLOOR.get(v.unit)
+                    if not math.isfinite(x):
+                        self.finding("nan_outputs" if math.isnan(x) else "inf_outputs",
+                                     f"{v.name} = {x} read with fmi2OK at the edge of stability")
+                    elif floor is not None and abs(x) > ABSURD_FACTOR * max(abs(x0), floor):
+                        self.finding("absurd_outputs", f"{v.name} = {x:g} read with fmi2OK at t = "
+                                     f"{inst.time}, {abs(x) / max(abs(x0), floor):.3g} times its "
+                                     f"value after initialization ({x0:g})")
+            self.arena.free()
+            if self.call(inst, "fmi2DoStep", inst.c, inst.time, h, 1, describe=f"edge, h={h}") != OK:
+                return
+            inst.time += h
+
     # -- the end -----------------------------------------------------------------------------
     def cleanup(self):
         """Free every saved state and instance (what a well-behaved master does at the end)."""
@@ -1163,6 +1384,8 @@ def run_one(api: Api, fmu: Fmu, seed: int, calls_per_sequence: int, stats: Stats
     seq = Sequence(api, fmu, seed, calls_per_sequence, stats, trace)
     if seed < 0:
         seq.run_combo(string_combos(fmu)[-seed - 1])
+    elif seed >= EDGE_BASE:
+        seq.run_edge()
     else:
         seq.run()
 
@@ -1315,6 +1538,12 @@ def report(name: str, st: Stats) -> str:
              f"Discard {st.get('status_Discard', 0)}, Error {st.get('status_Error', 0)}, "
              f"Fatal {st.get('status_Fatal', 0)})"]
     lines.append("  " + ", ".join(f"{k} {st.get(k, 0)}" for k in FINDINGS))
+    lines.append(f"  lying OK {sum(st.get(k, 0) for k in LYING_OK)} ({' + '.join(LYING_OK)}); "
+                 f"forged states {st.get('forged_states', 0)} (refused {st.get('forged_refused', 0)}, "
+                 f"accepted and run {st.get('forged_accepted', 0)}); edge-of-stability sequences "
+                 f"{st.get('edge_sequences', 0)} (limit read {st.get('edge_limits_found', 0)}, "
+                 f"initialized {st.get('edge_initialized', 0)}, refused {st.get('edge_refused', 0)}, "
+                 f"accepted just above the limit {st.get('edge_accepted_above_limit', 0)})")
     pf = st.get("per_function", {})
     cov = ", ".join(f"{fn[4:]} {pf.get(fn, {}).get('OK', 0)}/{sum(pf.get(fn, {}).values())}"
                     for fn in ("fmi2DoStep", "fmi2ExitInitializationMode", "fmi2SetFMUstate",
@@ -1342,6 +1571,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-build", action="store_true", help="use the FMUs as they are")
     ap.add_argument("--no-sweep", action="store_true",
                     help="skip the String-parameter combinations (negative seeds)")
+    ap.add_argument("--edge", type=int, default=100,
+                    help="edge-of-stability sequences per FMU (seeds from 1000000000; default 100)")
     ap.add_argument("--json", help="write the counts to this file")
     args = ap.parse_args(argv)
     if args.worker:
@@ -1368,6 +1599,7 @@ def main(argv=None) -> int:
                 results[name] = st
                 continue
             sweep = [] if args.no_sweep else list(range(-1, -len(string_combos(fmu)) - 1, -1))
+            sweep += list(range(EDGE_BASE, EDGE_BASE + args.edge))
             if args.seed is not None:
                 seeds, target = [args.seed], None
             elif args.seeds:
@@ -1382,6 +1614,7 @@ def main(argv=None) -> int:
             results[name] = st
         bad = any(results[n].get(k, 0) for n in results for k in FINDINGS)
         tot = {k: sum(results[n].get(k, 0) for n in results) for k in ("calls", *FINDINGS)}
+        tot["lying_ok"] = sum(tot[k] for k in LYING_OK)
         print("TOTAL: " + ", ".join(f"{k} {v}" for k, v in tot.items()))
         if args.json:
             Path(args.json).write_text(json.dumps(results, indent=1, default=str))
