@@ -211,9 +211,11 @@ class FMUInstance:
     def function(self, name: str):
         """The FMU's own C function ``name`` (e.g. ``"fmi2DoStep"``) as fmpy loaded it: a
         ctypes function of the FMU's shared library, called with :attr:`component`."""
-        try:     # fmpy's table of the loaded functions, with their C signatures
-            return self._fmu._functions[name]
-        except KeyError:
+        if not name.startswith("fmi2"):
+            raise KeyError(f"{self.path.name}: no FMI function {name}")
+        try:     # fmpy's loaded library (public ``dll``): the functions it gave C signatures
+            return getattr(self._fmu.dll, name)
+        except AttributeError:
             raise KeyError(f"{self.path.name}: no FMI function {name}") from None
 
     def raise_error(self, what: str, since: int = 0):
