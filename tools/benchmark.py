@@ -50,11 +50,13 @@ def case_():
     return road_case("HS20_44", 55 * MPH, "good", 1, "paper")
 
 
-def timed(fn, reps):
+def timed(fn, reps, before=None):
     """(stepping seconds, whole seconds) of ``reps`` calls of ``fn``, which returns the
-    stepping seconds of its run."""
+    stepping seconds of its run; ``before()`` runs untimed before each."""
     steps, whole = [], []
     for _ in range(reps):
+        if before:
+            before()
         t0 = time.perf_counter()
         steps.append(fn())
         whole.append(time.perf_counter() - t0)
@@ -79,7 +81,8 @@ def harness_stepping(case, engine):
 
 
 def harness_whole(case, engine):
-    fmu_module.cleanup()                  # extract the FMUs again: loading is part of the run
+    """Loading included: run after fmu.cleanup() (untimed), which removes the extracted FMUs
+    and frees the pooled instances."""
     run_case(case, engine=engine)
     return float("nan")
 
@@ -209,7 +212,7 @@ def main(argv=None):
     best = {}
     for engine in ("python", "fast"):
         s, _ = timed(lambda: harness_stepping(case, engine), a.reps)
-        _, w = timed(lambda: harness_whole(case, engine), a.reps)
+        _, w = timed(lambda: harness_whole(case, engine), a.reps, before=fmu_module.cleanup)
         best[engine] = row(f"harness, engine={engine}", s, w, n)
     if libcosim_available():
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
