@@ -49,6 +49,8 @@ static void write_outputs(Slave *s, const double z[], const double dz[]) {
     for (int w = 0; w < N_WHEELS; w++) {
         int i = w + 1;
         r[R_wheel_x(i)] = r[R_startPosition] + v->offset[w] + s->d.m.travel;
+        /* left (odd) wheels at +tireTrack, right at -tireTrack: y to the left */
+        r[R_wheel_y(i)] = r[R_laneOffset] + (w % 2 ? -1.0 : 1.0) * r[R_axle_tireTrack(w / 2 + 1)];
         r[R_wheel_tireForce(i)] = f.tire[w];
         r[R_wheel_suspensionForce(i)] = f.susp[w];
         r[R_wheel_frictionForce(i)] = f.fric[w];

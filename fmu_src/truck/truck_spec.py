@@ -22,6 +22,10 @@ COMMON_PARAMETERS = [
         "no longer than this (default from the convergence study in docs/numerics.md)", "positive"),
     Var("startPosition", "Real", "parameter", "fixed", 0.0, "m",
         "longitudinal road position of wheel 1's contact point at the start time", "finite"),
+    Var("laneOffset", "Real", "parameter", "fixed", 0.0, "m",
+        "transverse position of the truck's centre line from the lane's (deck's) reference "
+        "line, positive to the left of the direction of travel: wheel[i].y = laneOffset "
+        "+ axle[j].tireTrack (left wheel) or - axle[j].tireTrack (right wheel)", "finite"),
 ]
 
 
@@ -66,6 +70,10 @@ def truck_model(identifier: str, description: str, n_axles: int, bodies: list[st
                              "meets zRoad + zDeck")
     # wheel outputs
     v += _family(nw, "wheel[{i}].x", unit="m", description="longitudinal road position of the contact point", **out)
+    v += [Var(f"wheel[{i}].y", unit="m",
+              description="transverse position of the contact point from the reference line, "
+                          "positive to the left: laneOffset " + ("+" if i % 2 else "-")
+                          + f" axle[{(i + 1) // 2}].tireTrack", **out) for i in range(1, nw + 1)]
     v += _family(nw, "wheel[{i}].tireForce", unit="N", description="tire force, compression positive", **out)
     v += _family(nw, "wheel[{i}].suspensionForce", unit="N",
                  description="suspension force (spring + damper + friction), compression positive", **out)
@@ -117,7 +125,7 @@ def truck_model(identifier: str, description: str, n_axles: int, bodies: list[st
     # surfaces, so the forces and displacements may follow every wheel's z... inputs (some do
     # not, as statics decides; declaring them is safe); the positions, the velocities and rates
     # (0), the friction forces (relaxed) and the flat-road calculated parameters follow none
-    at_rest = r"wheel\[\d+\]\.x|.*(vz|Rate|frictionForce)"
+    at_rest = r"wheel\[\d+\]\.[xy]|.*(vz|Rate|frictionForce)"
     v = [replace(x, depends_initial=() if x.causality == "calculatedParameter"
                  or re.fullmatch(at_rest, x.name) else ("wheel[*].z*",))
          if x.initial == "calculated" else x for x in v]
