@@ -12,6 +12,7 @@ from fmpy.fmi2 import FMU2Slave
 
 MODELS = ["H20_44", "HS20_44", "RoadProfile", "Bridge"]
 TRUCKS = ["H20_44", "HS20_44"]
+SLOTS = 20  # the road's and the bridge's wheel slots (their nWheels)
 
 
 def declared(md, initial=False) -> dict[str, set[str]]:
@@ -101,15 +102,15 @@ def test_truck_dependencies_are_the_measured_feedthrough(fmus, model):
 
 
 def test_road_dependencies_are_the_measured_feedthrough(fmus):
-    inputs = {f"wheel[{i}].x": 20.0 + 1.3 * i for i in range(1, 11)}
+    inputs = {f"wheel[{i}].x": 20.0 + 1.3 * i for i in range(1, SLOTS + 1)}
     decl, meas = check(fmus["RoadProfile"], {}, inputs, lambda n: 0.37)
     assert meas["wheel[4].z"] == meas["wheel[4].dzdx"] == {"wheel[4].x"}
 
 
 def bridge_inputs():
-    # all on the 25 m span, none at a node of the first 10 modes
-    inputs = {f"wheel[{i}].x": 1.7 + 2.13 * i for i in range(1, 11)}
-    inputs.update({f"wheel[{i}].force": 40e3 + 1e3 * i for i in range(1, 11)})
+    # all on the 25 m span (1.77 to 24.0 m), none at a node of the first 10 modes
+    inputs = {f"wheel[{i}].x": 0.6 + 1.17 * i for i in range(1, SLOTS + 1)}
+    inputs.update({f"wheel[{i}].force": 40e3 + 1e3 * i for i in range(1, SLOTS + 1)})
     return inputs
 
 
@@ -175,6 +176,16 @@ def test_no_false_loop_through_the_road_and_the_true_one_through_the_deck(fmus, 
         kinds = {n.split(".", 1)[0] + "." + n.rsplit(".", 1)[1] for n in c}
         assert {"HS20_44.tireForce", "Bridge.force", "Bridge.zDeck", "HS20_44.zDeck"} <= kinds, c
         assert not any(n.startswith("RoadProfile.") for n in c)
+
+
+@pytest.mark.parametrize("model", ["RoadProfile", "Bridge"])
+def test_wheel_slots(fmus, model):
+    """The road and the bridge take several trucks: nWheels slots, each with its x input."""
+    md = read_model_description(str(fmus[model]))
+    by = {v.name: v for v in md.modelVariables}
+    assert by["nWheels"].variability == "constant" and by["nWheels"].causality == "output"
+    assert int(by["nWheels"].start) == SLOTS
+    assert {n for n in by if n.endswith("].x")} == {f"wheel[{i}].x" for i in range(1, SLOTS + 1)}
 
 
 @pytest.mark.parametrize("model", TRUCKS)
@@ -272,7 +283,7 @@ def test_truck_initial_dependencies_are_the_measured_ones(fmus, model):
 
 
 def test_road_and_bridge_initial_dependencies_are_the_measured_ones(fmus):
-    inputs = {f"wheel[{i}].x": 20.0 + 1.3 * i for i in range(1, 11)}
+    inputs = {f"wheel[{i}].x": 20.0 + 1.3 * i for i in range(1, SLOTS + 1)}
     decl, meas = check(fmus["RoadProfile"], {}, inputs, lambda n: 0.37, initial=True)
     assert meas["wheel[4].z"] == {"wheel[4].x"} and meas["roughnessUsed"] == set()
     # staticStart: the deck starts deflected under the initial loads, its modes too (the

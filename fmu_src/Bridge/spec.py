@@ -10,7 +10,7 @@ from fmuspec import ModelSpec, Var
 
 HERE = Path(__file__).parent
 COMMON = HERE.parent / "common"
-N_WHEELS = 10
+N_WHEELS = 20  # wheel slots: several trucks, one after the other in consecutive slots
 MAX_MODES = 50
 
 
@@ -75,6 +75,10 @@ OUTPUTS = (
               depends_initial=LOADS, **out)
 )
 
+STRUCTURE = [Var("nWheels", "Integer", "output", "constant", N_WHEELS,
+                 description="number of wheel slots, wheel[1] to wheel[nWheels]: the wheels of "
+                             "several trucks take consecutive slots; an unused slot (force 0) loads nothing")]
+
 CALCULATED = _family(MAX_MODES, "mode[{i}].omega", type="Real", causality="calculatedParameter",
                      variability="fixed", unit="rad/s",
                      depends_initial=(),
@@ -85,7 +89,7 @@ MODEL = ModelSpec(
     identifier="Bridge",
     description="Simply supported beam bridge by modal superposition, loaded by up to "
                 f"{N_WHEELS} moving wheel forces",
-    variables=PARAMETERS + INPUTS + OUTPUTS + CALCULATED,
+    variables=PARAMETERS + INPUTS + OUTPUTS + STRUCTURE + CALCULATED,
     sources=[COMMON / "fmi2_slave.c", HERE / "model.c"],
     headers=[COMMON / "slave.h", HERE / "bridge.h"],
     state_header="bridge.h",

@@ -1,5 +1,5 @@
 """Road-profile FMU: elevation and slope of the left and right wheel tracks under up to
-10 wheels (odd wheels on the left track, even on the right), from the algorithm of
+20 wheels (odd wheels on the left track, even on the right), from the algorithm of
 docs/road-algorithm.md (the same numbers as the Python package roadgen). The psd defaults
 (method "filter", the paper's; seed, length, spacing, waviness, coherence) are roadgen's."""
 from pathlib import Path
@@ -7,7 +7,7 @@ from pathlib import Path
 from fmuspec import ModelSpec, Var
 
 HERE = Path(__file__).parent
-N_WHEELS = 10
+N_WHEELS = 20  # wheel slots: two or three trucks on one road (a second truck takes wheels 7..)
 
 
 def par(name, type_, start, unit=None, desc="", check=None):
@@ -52,6 +52,9 @@ variables += [Var(f"wheel[{i}].dzdx", "Real", "output", "continuous", None, "1",
                   "slope of the track at wheel[i].x (times speed: the rate of wheel[i].z)",
                   depends=(f"wheel[{i}].x",), depends_initial=(f"wheel[{i}].x",))
               for i in range(1, N_WHEELS + 1)]
+variables += [Var("nWheels", "Integer", "output", "constant", N_WHEELS,
+                  description="number of wheel slots, wheel[1] to wheel[nWheels]: the wheels of several "
+                              "trucks take consecutive slots (unused slots cost nothing)")]
 variables += [Var("roughnessUsed", "Real", "calculatedParameter", "fixed", None, "m3",
                   "roughness coefficient A of each realization of the profile (psd)",
                   depends_initial=()),
