@@ -252,6 +252,8 @@ def parser() -> argparse.ArgumentParser:
 
     from . import ssp  # ssp, bridge: SSP packages, fmpy inputs, truck + road + bridge (docs/drop-in.md)
     ssp.add_subcommands(sub)
+    from . import bridge_study  # bridge-study: amplification against span, beside AASHTO (docs/bridge.md)
+    bridge_study.add_subcommands(sub)
     for name in ("run", "table", "paper", "sweep", "bridge"):
         bridge = name == "bridge"
         sub.choices[name].add_argument(

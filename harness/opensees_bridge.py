@@ -31,6 +31,7 @@ setting.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -432,22 +433,22 @@ class OpenSeesBridge:
         for i, v in zip(index, values):
             if i < nw:
                 (self.dxdt if derivative else self.x)[i] = v
-            elif i < 2 * nw and not derivative:
-                self.force[i - nw] = v
-            elif not derivative or i >= 2 * nw:
-                raise ValueError(f"the OpenSees bridge: {self.names[i]} is not an input"
-                                 + (" with a derivative" if derivative else ""))
+            elif i < 2 * nw:
+                if not derivative:          # a force's derivative is not used: held over the step
+                    self.force[i - nw] = v
+            else:
+                raise ValueError(f"the OpenSees bridge: {self.names[i]} is not an input")
 
     def _read(self, index) -> np.ndarray:
-        nw, ns = self.nw, len(self.spec.spans)
+        nw = self.nw
         z = self.deflection_at(self.x - self.start)
+        if max(index, default=0) < 3 * nw:          # the deck under the wheels only
+            return np.concatenate([self.x, self.force, z])[index]
         self._nodes(np.array(self.mesh.mid_nodes))
         st = self._forces()
         outputs = np.concatenate([z, np.column_stack([-st["w"][self.mesh.mid_nodes], st["mid_moment"]]).ravel(),
                                   np.column_stack([st["reaction"], st["sup_moment"]]).ravel()])
-        values = np.concatenate([self.x, self.force, outputs])
-        assert len(values) == 3 * nw + 2 * ns + 2 * (ns + 1)
-        return values[index]
+        return np.concatenate([self.x, self.force, outputs])[index]
 
     def setup_experiment(self, t0: float = 0.0):
         self.time = float(t0)
@@ -521,6 +522,9 @@ class CrossingResult:
         return out
 
 
+_influence: dict = {}     # the influence lines of the decks run in this process
+
+
 def crossing_run(case, spec: BridgeSpec, outputs: list[str] | None = None, order: str = "gauss-seidel",
                  interpolate: bool = True, settle: float = 0.5) -> CrossingResult:
     """A truck (the case's truck FMU, on its road FMU) crossing the OpenSees deck of ``spec``:
@@ -538,7 +542,12 @@ def crossing_run(case, spec: BridgeSpec, outputs: list[str] | None = None, order
     try:
         nw = wheel_count(truck)
         deck = OpenSeesBridge(spec, start, nw)
-        deck._il = deck.influence_lines()          # the static model, before the transient
+        key = dataclasses.replace(spec, approach=0.0)
+        if key not in _influence:                  # the static model, before the transient
+            if len(_influence) > 32:
+                _influence.clear()
+            _influence[key] = deck.influence_lines()
+        deck._il = _influence[key]
         road.initialize()
         res = run(case.truck, road, Speed(case.speed), case.t_end, case.dt, outputs=outputs,
                   interpolate=interpolate, truck_instance=truck, rate=case.road_rate, order=order,
@@ -556,8 +565,6 @@ def crossing_run(case, spec: BridgeSpec, outputs: list[str] | None = None, order
 
 def cmd_bridge(a) -> int:
     """The ``bridge`` subcommand on the OpenSees deck (called by harness.ssp.cmd_bridge)."""
-    import dataclasses
-
     from .common import InputError, csv_text, write_atomic
     from .ssp import MPH, case_from_args
     why = available()

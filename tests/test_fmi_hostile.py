@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import build_fmu
+from conftest import SANITIZE_BUILD
 from harness.fmu import FMUError, FMUInstance
 
 MODELS = build_fmu.discover()
@@ -206,6 +207,7 @@ def rss_bytes() -> int:
         return int(f.read().split()[1]) * 4096
 
 
+@pytest.mark.skipif(SANITIZE_BUILD, reason="AddressSanitizer keeps freed memory in quarantine")
 @pytest.mark.parametrize("model", ["H20_44"])
 def test_free_instance_frees_the_states_left_behind(fmus, model):
     """fmi2FreeInstance leaves no FMU state behind (before: ~7 kB per state leaked). 600

@@ -180,3 +180,30 @@ def test_bridge_command(fmus, tmp_path, capsys):
     assert "--spec" in capsys.readouterr().err
     assert main(["bridge", "--spec", str(p), "--road", "flat", "--speed", "25"]) == 2
     assert "--engine opensees" in capsys.readouterr().err
+
+
+# ---- the study ----------------------------------------------------------------------------
+
+def test_aashto_impact_fraction():
+    from harness.bridge_study import aashto_impact
+    # I = 50 / (L + 125), L in ft, at most 0.30: 0.30 up to L = 41.67 ft (12.7 m)
+    assert aashto_impact([10.0, 12.7, 60.0]) == pytest.approx([0.30, 0.30, 50 / (60 / 0.3048 + 125)], abs=1e-3)
+
+
+def test_bridge_study_runs_resumes_and_reports(fmus, tmp_path, capsys):
+    from harness.cli import main
+    spec = tmp_path / "s.toml"
+    spec.write_text('name = "t"\nspeeds_mph = [55]\nseeds = 1\nspans = [10, 16]\nsetting = "paper"\n'
+                    "element_size = 1.0\napproach = 2.0\n")
+    out = tmp_path / "study"
+    assert main(["bridge-study", str(spec), "--out", str(out), "--workers", "1"]) == 0
+    rows = (out / "runs.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith("truck,road_class,mph,seed,span,")
+    text = (out / "report.md").read_text()
+    assert "| 16 |" in text and "AASHTO" in text and (out / "amplification.png").stat().st_size > 0
+    capsys.readouterr()
+    assert main(["bridge-study", str(spec), "--out", str(out), "--workers", "1"]) == 0
+    assert "2 already in" in capsys.readouterr().out and len((out / "runs.csv").read_text().splitlines()) == 3
+    spec.write_text("spanz = [10]\n")
+    assert main(["bridge-study", str(spec), "--out", str(out)]) == 2
+    assert "spanz" in capsys.readouterr().err

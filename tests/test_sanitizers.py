@@ -26,7 +26,8 @@ import memcheck  # noqa: E402
 # What runs under the sanitizers (the FMU tests; the harness, roadgen and reference tests do
 # not load FMU binaries, or only through these same calls).
 SUBSET = ["tests/test_fmi_behaviour.py", "tests/test_truck_physics.py", "tests/test_fmu_standard.py",
-          "tests/test_fuzz_fmi.py", "tests/test_extreme_physics.py", "tests/test_bridge_fmu.py"]
+          "tests/test_fuzz_fmi.py", "tests/test_extreme_physics.py", "tests/test_bridge_fmu.py",
+          "tests/test_fmi_hostile.py"]
 # `fmpy compile` rebuilds a plain binary with cmake in a subprocess: nothing of ours to check
 DESELECT = "not fmpy_compile"
 REPORT = re.compile(r"ERROR: AddressSanitizer|ERROR: LeakSanitizer|runtime error:|SUMMARY: \w+Sanitizer")

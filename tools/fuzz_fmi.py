@@ -29,8 +29,8 @@ Findings counted (any of them makes the exit status 1):
   nan_outputs             a NaN output (or calculated parameter) read with fmi2OK
   inf_outputs             the same for +-inf
   absurd_outputs          in an edge-of-stability sequence, an output read with fmi2OK more
-                          than 1e6 times its value after initialization: a diverged solution
-                          passed off as a result
+                          than 1e6 times the largest value of its unit in the first 5 steps:
+                          a diverged solution passed off as a result
   unlogged_errors         fmi2Error / fmi2Discard / fmi2Fatal (or fmi2Instantiate -> NULL)
                           without a logged message
   accepted_illegal        fmi2OK for a call FMI 2.0 forbids in every state the FMU may be
@@ -87,9 +87,12 @@ EDGE_BASE = 1_000_000_000
 # 64-bit FNV-1a checksum of all that, which anybody can recompute: forged states test
 # what the FMU checks beyond it.
 STATE_MAGIC = b"TRUCKFM1"
-# an output more than this many times its value after initialization (or the floor of its
-# unit) after steps over small road heights: a diverged solution returned with fmi2OK
+# an output more than this many times the scale of its unit (the largest value of that unit
+# in the first ABSURD_WARMUP reads, at least the unit's floor), after steps over small road
+# heights: a solution that grew without bound (diverged) and was returned with fmi2OK. Huge
+# parameters give huge forces at once; a divergence grows from there.
 ABSURD_FACTOR = 1e6
+ABSURD_WARMUP = 5
 ABSURD_FLOOR = {"N": 1e3, "N.m": 1e3, "m": 1.0, "m/s": 1.0, "rad": 0.1, "rad/s": 1.0}
 
 # FMI 2.0 co-simulation states: Instantiated, iNitialization mode, Step complete, Terminated,
@@ -1313,7 +1316,7 @@ class Sequence:
         outs = [v for v in self.by_type["Real"] if v.causality in ("output", "calculatedParameter")]
         vr_in, vr_out = [v.vr for v in ins], [v.vr for v in outs]
         speed, h = r.uniform(0.0, 30.0), min(max_h, r.choice([1e-3, 5e-3, 0.01, 0.02]))
-        base = None
+        scale = dict(ABSURD_FLOOR)
         for k in range(n_steps):
             vals = [speed if v.unit == "m/s" else
                     (r.choice([0.0, 0.01, 0.02, -0.01]) if k % 20 < 4 else 0.0) if v.unit == "m" else
@@ -1324,17 +1327,17 @@ class Sequence:
             val = self.arena.empty(c_double, len(outs))
             if outs and self.call(inst, "fmi2GetReal", inst.c, self.arena.array(c_uint, vr_out),
                                   len(outs), val, describe="edge outputs") == OK:
-                got = [val[j] for j in range(len(outs))]
-                base = base or got
-                for v, x, x0 in zip(outs, got, base):
-                    floor = ABSURD_FLOOR.get(v.unit)
+                for j, v in enumerate(outs):
+                    x = val[j]
                     if not math.isfinite(x):
                         self.finding("nan_outputs" if math.isnan(x) else "inf_outputs",
                                      f"{v.name} = {x} read with fmi2OK at the edge of stability")
-                    elif floor is not None and abs(x) > ABSURD_FACTOR * max(abs(x0), floor):
-                        self.finding("absurd_outputs", f"{v.name} = {x:g} read with fmi2OK at t = "
-                                     f"{inst.time}, {abs(x) / max(abs(x0), floor):.3g} times its "
-                                     f"value after initialization ({x0:g})")
+                    elif v.unit in scale and k < ABSURD_WARMUP:
+                        scale[v.unit] = max(scale[v.unit], abs(x))
+                    elif v.unit in scale and abs(x) > ABSURD_FACTOR * scale[v.unit]:
+                        self.finding("absurd_outputs", f"{v.name} = {x:g} {v.unit} read with fmi2OK "
+                                     f"at t = {inst.time}: {abs(x) / scale[v.unit]:.3g} times the "
+                                     f"largest of its unit in the first steps")
             self.arena.free()
             if self.call(inst, "fmi2DoStep", inst.c, inst.time, h, 1, describe=f"edge, h={h}") != OK:
                 return
