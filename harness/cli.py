@@ -56,6 +56,8 @@ def read_speed_profile(path) -> tuple:
 # ---- run ---------------------------------------------------------------------------------
 
 def cmd_run(a) -> int:
+    if a.out:
+        check_writable(a.out)
     truck_params = parse_assignments(a.set, "--set")
     road_params = parse_assignments(a.road_set, "--road-set")
     if a.damping is not None:
@@ -157,10 +159,11 @@ def cmd_table(a) -> int:
 
 def cmd_paper(a) -> int:
     from .report import write_report
-    out = Path(a.out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out} exists and is not a directory")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = check_writable(a.out, directory=True)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot create {out.parent}: {exc.strerror}") from None
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.partial-"))
     try:
         write_report(tmp, setting=a.setting, seeds=a.seeds, workers=a.workers, figures=not a.no_figures,
@@ -278,7 +281,7 @@ def main(argv=None) -> int:
         ensure_fmus()
         return a.func(a)
     except (UserError, ProfileError) as exc:  # the project's own; anything else is a bug
-        msg = str(exc).strip("'\"")
+        msg = str(exc)
         print(f"truck-impact: error: {msg}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -200,6 +200,9 @@ def road_function(road: RoadFunction | FMUInstance, n_wheels: int) -> RoadFuncti
 
 
 ENGINES = ("fast", "python")
+# the most communication steps of one run: the histories are allocated up front
+# (2e6 steps: 10,000 s at the paper's 5 ms; about 0.3 GB for the HS20-44's outputs)
+MAX_STEPS = 2_000_000
 # the default engine of every run in this process and the processes it starts (the CLI's
 # --engine sets it): "fast" when unset
 ENGINE_ENV = "TRUCK_IMPACT_ENGINE"
@@ -253,6 +256,11 @@ def run(truck: str | Path, road: RoadFunction | FMUInstance, speed, t_end: float
         raise InputError(f"communication step must be > 0, got {dt}")
     if not (t_end > 0) or not np.isfinite(t_end):
         raise InputError(f"run time must be > 0, got {t_end}")
+    if t_end < dt * (1 - 1e-9):
+        raise InputError(f"run time {t_end:g} s is shorter than one communication step ({dt:g} s)")
+    if t_end / dt > MAX_STEPS:
+        raise InputError(f"run of {t_end / dt:,.0f} steps ({t_end:g} s at {dt:g} s) exceeds the limit of "
+                         f"{MAX_STEPS:,} (master.MAX_STEPS): shorten the run or lengthen the step")
     speed = speed if isinstance(speed, Speed) else Speed(speed)
     own = truck_instance is None
     inst = truck_instance or FMUInstance(fmu_path(truck), "truck", params)

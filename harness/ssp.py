@@ -30,8 +30,8 @@ import numpy as np
 from . import TRUCKS
 from .cases import (FT, MPH, ROAD_CLASSES, SETTINGS, Case, bump_case, make_case, road_case,
                     wheel_offsets)
-from .common import (InputError, csv_text, ensure_fmus, nonnegative, parse_assignments, positive, unknown_name,
-                     write_atomic)
+from .common import (InputError, check_writable, csv_text, ensure_fmus, nonnegative, parse_assignments, positive,
+                     unknown_name, write_atomic)
 from .master import default_outputs, fmu_path
 
 NS = {
@@ -169,7 +169,7 @@ def schema_errors(ssd_text: str) -> list[str]:
 
 def write_ssp(case: Case, path: str | Path, bridge: dict | None = None) -> Path:
     """Write the .ssp of a case (validated first; written to a temporary name, then renamed)."""
-    path = Path(path)
+    path = check_writable(path)
     text = system_description(case, bridge)
     errors = schema_errors(text)
     if errors:
@@ -406,6 +406,10 @@ def cmd_ssp(a) -> int:
     import shlex
     if not a.out and not a.input_csv:
         raise InputError("give --out FILE.ssp and/or --input-csv FILE.csv")
+    if a.out:
+        check_writable(a.out)
+    if a.input_csv:
+        check_writable(a.input_csv, "--input-csv")
     ensure_fmus(("H20_44", "HS20_44", "RoadProfile", "Bridge"))
     if a.bridge:
         case, bridge = bridge_case(a)
@@ -434,6 +438,8 @@ def cmd_bridge(a) -> int:
     if a.spec:
         raise InputError("--spec is the OpenSees deck's: give --engine opensees")
     from .coupling import coupled_run
+    if a.out:
+        check_writable(a.out)
     ensure_fmus(("H20_44", "HS20_44", "RoadProfile", "Bridge"))
     case, bridge = bridge_case(a)
     res = coupled_run(case, bridge)

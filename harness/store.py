@@ -110,7 +110,11 @@ class Store:
         if readonly:
             self.db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, timeout=30)
         else:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise StoreError(f"result store {self.path}: cannot create {self.path.parent}: "
+                                 f"{exc.strerror}") from None
             self.db = sqlite3.connect(self.path, timeout=30)
         if existed:
             self._check()
