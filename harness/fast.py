@@ -52,16 +52,18 @@ LINK_CALLS = {0: ("ex_out", "getReal"), 1: ("truck_out", "getReal"), 2: ("ex_in"
               3: ("ex_moving", "setRealInputDerivatives"), 4: ("truck_in", "setReal"), 6: ("rec", "getReal")}
 
 _lib: dict[Path, object] = {}
-_told: set[Path] = set()
 
 
 def library(fmu_dir: Path):
     """The compiled loop in ``fmu_dir``, or None (said once, on stderr) when it is not built."""
     path = Path(fmu_dir) / LIBRARY
     if path not in _lib:
-        lib = None
-        if path.is_file():
-            lib = ctypes.CDLL(str(path))
+        lib, why = None, "is not built (python build_fmu.py builds it)"
+        try:
+            lib = ctypes.CDLL(str(path)) if path.is_file() else None
+        except OSError as exc:            # e.g. shipped to a worker of another platform
+            why = f"does not load here ({exc})"
+        if lib is not None:
             lib.fm_run.argtypes, lib.fm_run.restype = [POINTER(_Run)], c_int
             sizes = (c_size_t * 3)()
             lib.fm_sizes(sizes)
@@ -70,10 +72,9 @@ def library(fmu_dir: Path):
                 raise RuntimeError(f"{path} was built from another fastmaster.c (structure sizes "
                                    f"{list(sizes)}, expected {expected}): run python build_fmu.py")
         _lib[path] = lib
-    if _lib[path] is None and path not in _told:
-        _told.add(path)
-        print(f"truck-impact: the compiled master {path} is not built (python build_fmu.py "
-              "builds it): running the Python loop", file=sys.stderr)
+        if lib is None:
+            print(f"truck-impact: the compiled master {path} {why}: running the Python loop",
+                  file=sys.stderr)
     return _lib[path]
 
 
