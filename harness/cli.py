@@ -19,13 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import TRUCKS
+from . import ROOT, TRUCKS
 from .cases import (AVERAGES, FT, KIP, MPH, PAPER_REALIZATIONS, QUANTITIES, ROAD_CLASSES,
                     SETTINGS, bump_case, make_case, road_case, run_case, wheel_offsets)
 from .paper import PAPER_AVERAGE
 from roadgen import ProfileError
 
-from .common import UserError, check_writable, ensure_fmus, nonnegative, parse_assignments, positive
+from .common import (UserError, check_writable, ensure_fmus, fmu_dir, nonnegative, parse_assignments, positive,
+                     road_text, speed_options)
 from .master import ENGINE_ENV, ENGINES
 
 
@@ -113,7 +114,7 @@ def cmd_run(a) -> int:
         import dataclasses
         c = dataclasses.replace(c, t_end=a.duration)
     res = run_case(c, keep_history=bool(a.out))
-    print(f"{a.truck} at {speed:.3f} m/s ({speed / MPH:.1f} mph), road {dict(c.road)}, "
+    print(f"{a.truck} at {speed:.3f} m/s ({speed / MPH:.1f} mph), {road_text(c.road)}, "
           f"{c.t_end:.3f} s at dt = {dt:g} s")
     if a.average != "none":
         print(f"road averaging: {a.average} of {a.realizations} realizations (docs/paper-readings.md)")
@@ -192,25 +193,100 @@ def add_average_arguments(ap, default: str):
                     help=f"roads averaged by --average profile|response (paper: {PAPER_REALIZATIONS})")
 
 
+# ---- params ---------------------------------------------------------------------------------
+
+MODELS = (*TRUCKS, "RoadProfile", "Bridge")
+
+
+def parameter_table(model: str) -> list[dict]:
+    """Every parameter of a model's FMU: name, start value, unit and description from its model
+    description; provenance and note from its parameters.toml when it has one (the trucks:
+    fmu_src/<truck>/parameters.toml of the checkout, or the copy installed beside the FMU)."""
+    import tomllib
+
+    from .fmu import load
+    from .master import fmu_path
+    _, md = load(fmu_path(model))
+    toml = {}
+    for path in (ROOT / "fmu_src" / model / "parameters.toml", fmu_dir() / f"{model}.parameters.toml"):
+        if path.is_file():
+            toml = tomllib.loads(path.read_text())
+            break
+    rows = []
+    for v in md.modelVariables:
+        if v.causality != "parameter":
+            continue
+        entry = toml.get(v.name, {})
+        desc = v.description or ""
+        tag = entry.get("provenance") or (desc[1:desc.index("]")] if desc.startswith("[") and "]" in desc else "")
+        note = entry.get("note") or (desc[desc.index("]") + 1:].strip() if desc.startswith("[") else desc)
+        rows.append({"name": v.name, "value": v.start, "unit": v.unit or "", "type": v.type,
+                     "provenance": tag, "note": note})
+    return rows
+
+
+def cmd_params(a) -> int:
+    ensure_fmus((a.model,))
+    rows = parameter_table(a.model)
+    if a.csv:
+        import csv
+        import io
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+        sys.stdout.write(buf.getvalue())
+        return 0
+    widths = {k: max(len(k), *(len(str(r[k])) for r in rows)) for k in ("name", "value", "unit", "provenance")}
+    head = "  ".join(k.ljust(widths[k]) for k in widths) + "  note"
+    print(f"{a.model}: {len(rows)} parameters (set with --set NAME=VALUE; docs/parameters.md)")
+    print(head)
+    for r in rows:
+        print("  ".join(str(r[k]).ljust(widths[k]) for k in widths) + "  " + r["note"])
+    return 0
+
+
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+    try:
+        return dist_version("truck-impact")
+    except PackageNotFoundError:   # run from a checkout that is not installed
+        return "unknown (not installed)"
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """``--help`` with each option's default, unless it has none (None, a flag) or its help
+    already says it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "default" in text or not action.option_strings:
+            return text
+        return f"{text} (default: %(default)s)" if text else "default: %(default)s"
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="truck-impact", description="Truck impact factors with the "
                                  "H20-44 / HS20-44 FMUs and the road FMU (Wang, Shahawy & Huang 1993)")
+    ap.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     sub = ap.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="one case: maxima and impact factors, histories to CSV")
-    r.add_argument("--truck", choices=TRUCKS, default="HS20_44")
-    r.add_argument("--road", choices=("flat", "bump", "psd", "table"), default="psd")
+    r.add_argument("--truck", choices=TRUCKS, default="HS20_44", help="the truck FMU")
+    r.add_argument("--road", choices=("flat", "bump", "psd", "table"), default="psd", help="the road")
     r.add_argument("--road-class", default="good", help=f"{', '.join(ROAD_CLASSES)} or ISO 8608 A-H")
-    r.add_argument("--seed", type=int, default=1)
-    r.add_argument("--method", choices=("filter", "harmonic"), default="filter")
+    r.add_argument("--seed", type=int, default=1, help="psd road realization")
+    r.add_argument("--method", choices=("filter", "harmonic"), default="filter",
+                   help="psd road generation (docs/road-algorithm.md)")
     r.add_argument("--profile", help="CSV profile (x,zLeft,zRight) for --road table")
     r.add_argument("--bump-height", type=positive("--bump-height"), help="m (default: the paper's)")
-    r.add_argument("--speed", type=positive("--speed"), help="m/s")
-    r.add_argument("--mph", type=positive("--mph"), help="speed in mph")
+    speed_options(r, speed={"type": positive("--speed")}, mph={"type": positive("--mph")})
     r.add_argument("--speed-profile", help="CSV time (s), speed (m/s): acceleration, braking")
     r.add_argument("--duration", type=positive("--duration"), help="run time, s (default: from the length)")
-    r.add_argument("--damping", type=nonnegative("--damping"), help="suspension damping ratio (0.1)")
-    r.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
+    r.add_argument("--damping", type=nonnegative("--damping"), help="suspension damping ratio (default: 0.1)")
+    r.add_argument("--setting", choices=tuple(SETTINGS), default="paper",
+                   help="integration: paper (RK4 at 5 ms) or converged (1 ms, RK4 0.5 ms)")
     r.add_argument("--dt", type=positive("--dt"), help="communication step, s")
     r.add_argument("--solver-step", type=positive("--solver-step"), help="truck RK4 step, s")
     r.add_argument("--length", type=positive("--length"), help="run length, m (psd: 800 ft)")
@@ -226,8 +302,9 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--csv", action="store_true")
     g.add_argument("--markdown", action="store_true")
     t.add_argument("--seeds", type=int, default=5, help="road realizations per case (paper: 5)")
-    t.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
-    t.add_argument("--workers", type=int, default=None)
+    t.add_argument("--setting", choices=tuple(SETTINGS), default="paper",
+                   help="integration: paper (RK4 at 5 ms) or converged (1 ms, RK4 0.5 ms)")
+    t.add_argument("--workers", type=int, default=None, help="processes (default: the cores)")
     add_average_arguments(t, PAPER_AVERAGE)
     t.add_argument("--readings", action="store_true",
                    help="also compute the other readings of the road averaging and show them beside")
@@ -242,8 +319,9 @@ def parser() -> argparse.ArgumentParser:
                    help="skip re-running every table with the converged setting")
     p.add_argument("--no-sensitivity", action="store_true",
                    help="skip the road-roughness sensitivity study of the validation section")
-    p.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
-    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--setting", choices=tuple(SETTINGS), default="paper",
+                   help="integration: paper (RK4 at 5 ms) or converged (1 ms, RK4 0.5 ms)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: the cores)")
     p.add_argument("--no-figures", action="store_true")
     add_average_arguments(p, PAPER_AVERAGE)
     p.add_argument("--no-readings", action="store_true",
@@ -264,6 +342,12 @@ def parser() -> argparse.ArgumentParser:
             help="the master's stepping loop: fast (compiled, the "
             "default when built) or python (the reference); the same numbers to the bit"
             + ("; opensees: the deck of --spec in OpenSees (extra opensees), Python loop" if bridge else ""))
+    q = sub.add_parser("params", help="every parameter of a model's FMU: value, unit, provenance")
+    q.add_argument("model", choices=MODELS)
+    q.add_argument("--csv", action="store_true", help="as CSV")
+    q.set_defaults(func=cmd_params)
+    for p in sub.choices.values():   # --help shows each option's default
+        p.formatter_class = HelpFormatter
     return ap
 
 
@@ -287,6 +371,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("truck-impact: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:   # the reader went away (| head): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     finally:
         if engine_before is None:
             os.environ.pop(ENGINE_ENV, None)

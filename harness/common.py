@@ -180,6 +180,22 @@ def parse_assignments(items, what) -> dict:
     return out
 
 
+def speed_options(p, speed_help: str = "m/s", mph_help: str = "speed in mph", **kwargs):
+    """``--speed`` (m/s) or ``--mph``: one of the two (argparse refuses both)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--speed", help=speed_help, **kwargs.get("speed", {}))
+    g.add_argument("--mph", help=mph_help, **kwargs.get("mph", {}))
+    return g
+
+
+def road_text(road) -> str:
+    """A road's parameters for people: ``psd road (method filter, roadClass good, seed 1)``."""
+    p = dict(road)
+    kind = p.pop("kind", "?")
+    items = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in sorted(p.items()))
+    return f"{kind} road" + (f" ({items})" if items else "")
+
+
 def close_names(name: str, names, n: int = 3) -> list[str]:
     """The names closest to ``name`` (a mistyped parameter: ``body.mass`` on the HS20-44 gives
     ``tractor.mass``, ``trailer.mass``): close spellings first, then the same last part."""

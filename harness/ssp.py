@@ -31,7 +31,7 @@ from . import TRUCKS
 from .cases import (FT, MPH, ROAD_CLASSES, SETTINGS, Case, bump_case, make_case, road_case,
                     wheel_offsets)
 from .common import (InputError, check_writable, csv_text, ensure_fmus, nonnegative, parse_assignments, positive,
-                     unknown_name, write_atomic)
+                     road_text, speed_options, unknown_name, write_atomic)
 from .master import default_outputs, fmu_path
 
 NS = {
@@ -140,7 +140,7 @@ def system_description(case: Case, bridge: dict | None = None, name: str = "truc
     components, links = system_components(case, bridge)
     root = ET.Element(_q("ssd:SystemStructureDescription"), {"version": "1.0", "name": name})
     system = _el(root, "ssd:System", name=name,
-                 description=f"{case.truck} at {case.speed:g} m/s on road {dict(case.road)}")
+                 description=f"{case.truck} at {case.speed:g} m/s on a {road_text(case.road)}")
     elements = _el(system, "ssd:Elements")
     for c in components:
         c.element(elements)
@@ -314,16 +314,17 @@ def write_input_csv(case: Case, path: str | Path) -> Path:
 # ---- the commands ------------------------------------------------------------------------
 
 def add_case_options(p, road_default="psd"):
-    p.add_argument("--truck", choices=TRUCKS, default="HS20_44")
-    p.add_argument("--road", choices=("flat", "bump", "psd"), default=road_default)
+    p.add_argument("--truck", choices=TRUCKS, default="HS20_44", help="the truck FMU")
+    p.add_argument("--road", choices=("flat", "bump", "psd"), default=road_default, help="the road")
     p.add_argument("--road-class", default="good", help=f"{', '.join(ROAD_CLASSES)} or ISO 8608 A-H")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--method", choices=("filter", "harmonic"), default="filter")
+    p.add_argument("--seed", type=int, default=1, help="psd road realization")
+    p.add_argument("--method", choices=("filter", "harmonic"), default="filter",
+                   help="psd road generation (docs/road-algorithm.md)")
     p.add_argument("--bump-height", type=positive("--bump-height"), help="m (default: the paper's)")
-    p.add_argument("--speed", type=positive("--speed"), help="m/s")
-    p.add_argument("--mph", type=positive("--mph"), help="speed in mph")
+    speed_options(p, speed={"type": positive("--speed")}, mph={"type": positive("--mph")})
     p.add_argument("--damping", type=nonnegative("--damping"), help="suspension damping ratio (0.1)")
-    p.add_argument("--setting", choices=tuple(SETTINGS), default="paper")
+    p.add_argument("--setting", choices=tuple(SETTINGS), default="paper",
+                   help="integration: paper (RK4 at 5 ms) or converged (1 ms, RK4 0.5 ms)")
     p.add_argument("--dt", type=positive("--dt"), help="communication step, s")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="truck FMU parameter")
     p.add_argument("--road-set", action="append", metavar="NAME=VALUE", help="road FMU parameter")
@@ -419,7 +420,7 @@ def cmd_ssp(a) -> int:
         write_ssp(case, a.out, bridge)
     if a.input_csv:
         write_input_csv(case, a.input_csv)
-    print(f"{case.truck} at {case.speed:.3f} m/s ({case.speed / MPH:.1f} mph), road {dict(case.road)}, "
+    print(f"{case.truck} at {case.speed:.3f} m/s ({case.speed / MPH:.1f} mph), {road_text(case.road)}, "
           f"{case.t_end:.3f} s at dt = {case.dt:g} s")
     if a.out:
         parts = "truck + road + bridge" if bridge is not None else "truck + road"
@@ -450,7 +451,7 @@ def cmd_bridge(a) -> int:
         crawl = coupled_run(*bridge_case(a, a.crawl))
         refs.append((f"crawl run at {a.crawl:g} m/s", crawl.maxima()))
     dyn = res.maxima()
-    print(f"{case.truck} at {case.speed:.3f} m/s ({case.speed / MPH:.1f} mph), road {dict(case.road)}, "
+    print(f"{case.truck} at {case.speed:.3f} m/s ({case.speed / MPH:.1f} mph), {road_text(case.road)}, "
           f"dt = {case.dt:g} s")
     print(f"bridge: simply supported span {p['span']:g} m from x = {p['startPosition']:g} m, "
           f"EI = {p['flexuralRigidity']:.4g} N.m2, m = {p['massPerLength']:g} kg/m, "

@@ -45,11 +45,11 @@ from .batch import Progress, default_workers
 from .cases import (AVERAGES, FT, MPH, PAPER_REALIZATIONS, QUANTITIES, ROAD_CLASSES, SETTINGS, Case,
                     CaseResult, bump_case, make_case, mean_history, realization_cases, reduce_forces,
                     road_case)
-from .common import InputError, fmu_dir, write_atomic
+from .common import InputError, check_writable, close_names, fmu_dir, speed_options, write_atomic
 from .fast import LIBRARY
 from .fmu import FMUError, FMUInstance, load
 from .master import Speed, run, wheel_count
-from .store import MAX_AXLES, Store
+from .store import MAX_AXLES, Store, StoreError
 
 try:  # Dask is optional (extra "sweep"); only the plugin class needs it at import
     from distributed.diagnostics.plugin import WorkerPlugin
@@ -60,7 +60,10 @@ ROAD = "RoadProfile"
 ROAD_KINDS = ("psd", "bump", "flat")
 ISO_CLASSES = tuple("ABCDEFGH")
 SPEC_KEYS = {"name", "trucks", "roads", "seeds", "speeds_mph", "speeds_ms", "damping", "length", "dt",
-             "solver_step", "setting", "params", "scatter", "samples", "scatter_seed"}
+             "solver_step", "setting", "params", "scatter", "samples", "scatter_seed", "max_runs"}
+# the most runs a sweep may have (counted before they are made); the spec's max_runs or
+# `sweep --max-runs N` raise it (docs/sweeps.md)
+MAX_RUNS = 1_000_000
 ROAD_KEYS = {"kind", "classes", "method", "height", "set", "average", "realizations"}
 ROAD_SET_BY_SWEEP = {"kind", "roadClass", "seed", "method"}
 DERIVED = {"dampingRatio": "damping", "solverStep": "solver_step", "startPosition": None}
@@ -72,8 +75,11 @@ def load_spec(path: str | Path) -> dict:
     """A sweep file: TOML (``.toml``) or JSON (``.json``)."""
     p = Path(path)
     if not p.is_file():
-        raise FileNotFoundError(f"sweep file not found: {p}")
-    text = p.read_text()
+        raise InputError(f"sweep file not found: {p}")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{p}: not UTF-8 text (byte {exc.start})") from None
     try:
         if p.suffix.lower() == ".json":
             spec = json.loads(text)
@@ -88,20 +94,25 @@ def load_spec(path: str | Path) -> dict:
     return spec
 
 
-def parse_seeds(value) -> list[int]:
-    """``[1, 2, 5]``, ``"1-25"`` (inclusive) or ``"1,2,5"``."""
+def parse_seeds(value, limit: int = MAX_RUNS) -> list[int]:
+    """``[1, 2, 5]``, ``"1-25"`` (inclusive) or ``"1,2,5"``; more than ``limit`` seeds are
+    refused before the list is made."""
     if isinstance(value, int) and not isinstance(value, bool):
         return [value]
     if isinstance(value, str):
-        out = []
+        parts = []
         for part in value.split(","):
             part = part.strip()
             a, sep, b = part.partition("-")
             try:
-                out += list(range(int(a), int(b) + 1)) if sep else [int(part)]
+                parts.append(range(int(a), int(b) + 1) if sep else range(int(part), int(part) + 1))
             except ValueError:
                 raise InputError(f"seeds: expected a list, 'FIRST-LAST' or 'A,B,C', got {value!r}") from None
-        value = out
+        count = sum(len(r) for r in parts)
+        if count > limit:
+            raise InputError(f"seeds: {value!r} gives {count:,} seeds, more than the sweep's limit of "
+                             f"{limit:,} runs (max_runs, --max-runs)")
+        value = [s for r in parts for s in r]
     if not isinstance(value, list) or not value or not all(isinstance(s, int) and not isinstance(s, bool)
                                                            for s in value):
         raise InputError(f"seeds: expected a non-empty list of integers or 'FIRST-LAST', got {value!r}")
@@ -146,8 +157,11 @@ def _check_parameter(name, trucks, fmu_dir, real_only=False) -> list[str]:
     for m in ([ROAD] if model == ROAD else trucks):
         v = _variables(fmu_dir, m).get(var)
         if v is None or v.causality != "parameter":
-            raise InputError(f"{m} has no parameter {var!r}" + ("" if model == ROAD else
-                             " (restrict it with trucks = [...])"))
+            params = [n for n, x in _variables(fmu_dir, m).items() if x.causality == "parameter"]
+            close = close_names(var, params)
+            raise InputError(f"{m} has no parameter {var!r}"
+                             + (f"; did you mean {', '.join(repr(c) for c in close)}?" if close else "")
+                             + ("" if model == ROAD else " (restrict it with trucks = [...])"))
         if real_only and v.type != "Real":
             raise InputError(f"{name}: only Real parameters can be sampled ({m}: {v.type})")
     return trucks
@@ -170,6 +184,9 @@ def normalize(spec: dict, fmu_dir: Path | None = None) -> dict:
     if unknown:
         raise InputError(f"unknown sweep key(s): {', '.join(sorted(unknown))} (known: {', '.join(sorted(SPEC_KEYS))})")
     out: dict = {"name": str(spec.get("name") or "sweep")}
+    limit = spec.get("max_runs", MAX_RUNS)
+    if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
+        raise InputError(f"max_runs: expected an integer >= 1, got {limit!r}")
     trucks = spec.get("trucks")
     if isinstance(trucks, str):
         trucks = [trucks]
@@ -190,6 +207,9 @@ def normalize(spec: dict, fmu_dir: Path | None = None) -> dict:
             raise InputError(f"roads[{k}]: expected a table with kind = one of {', '.join(ROAD_KINDS)}")
         if set(r) - ROAD_KEYS:
             raise InputError(f"roads[{k}]: unknown key(s) {', '.join(sorted(set(r) - ROAD_KEYS))}")
+        if not isinstance(r.get("set") or {}, dict):
+            raise InputError(f"roads[{k}].set: expected a table of road FMU parameters (NAME = value), "
+                             f"got {r['set']!r}")
         road = {"kind": r["kind"], "set": dict(r.get("set") or {})}
         for name in road["set"]:
             _check_parameter("road." + name, out["trucks"], fmu_dir)
@@ -220,7 +240,7 @@ def normalize(spec: dict, fmu_dir: Path | None = None) -> dict:
     if any(r["kind"] == "psd" for r in out["roads"]):
         if "seeds" not in spec:
             raise InputError("seeds: a psd road needs seeds, e.g. seeds = \"1-25\"")
-        out["seeds"] = parse_seeds(spec["seeds"])
+        out["seeds"] = parse_seeds(spec["seeds"], limit)
 
     if ("speeds_mph" in spec) == ("speeds_ms" in spec):
         raise InputError("speeds: give exactly one of speeds_mph (mph) or speeds_ms (m/s)")
@@ -251,7 +271,25 @@ def normalize(spec: dict, fmu_dir: Path | None = None) -> dict:
         out["scatter_seed"] = int(_number("scatter_seed", spec.get("scatter_seed", 0), 0, strict=False))
     elif "samples" in spec or "scatter_seed" in spec:
         raise InputError("samples / scatter_seed without any [scatter] parameter")
+    n = count_runs(out)
+    if n > limit:
+        raise InputError(f"the sweep has {n:,} runs, more than the limit of {limit:,} (docs/sweeps.md); "
+                         "raise it with max_runs in the spec or --max-runs N")
     return out
+
+
+def count_runs(spec: dict) -> int:
+    """The number of runs of a normalized spec, counted without making them (an upper bound:
+    :func:`expand` keeps a case reached twice once)."""
+    speeds = len(spec.get("speeds_mph", spec.get("speeds_ms", [])))
+    n = 0
+    for truck in spec["trucks"]:
+        grid = math.prod(len(p["values"]) for p in spec["params"].values() if truck in p["trucks"])
+        samples = spec.get("samples", 1) if any(truck in d["trucks"] for d in spec["scatter"].values()) else 1
+        for road in spec["roads"]:
+            seeds = len(spec["seeds"]) if road["kind"] == "psd" else 1
+            n += len(road.get("classes", [None])) * speeds * len(spec["damping"]) * grid * samples * seeds
+    return n
 
 
 def _distribution(name, entry, trucks, fmu_dir) -> dict:
@@ -776,6 +814,13 @@ def summarize(store: str | Path, characteristic: float = 0.95) -> list[dict]:
         raise InputError(f"characteristic quantile must be in (0, 1), got {characteristic}")
     with Store(store, readonly=True) as db:
         rows = db.rows()
+    try:
+        return _statistics(rows, characteristic)
+    except (ValueError, TypeError, KeyError, IndexError) as exc:   # what a damaged row holds
+        raise StoreError(f"result store {store}: a damaged row ({type(exc).__name__}: {exc})") from None
+
+
+def _statistics(rows, characteristic: float) -> list[dict]:
     groups: dict[str, list] = {}
     for r in rows:
         groups.setdefault(r["group_key"], []).append(r)
@@ -922,7 +967,7 @@ def spec_from_args(a) -> dict:
     for key, value in (("name", a.name), ("trucks", a.truck), ("seeds", a.seed_range), ("speeds_mph", a.mph),
                        ("speeds_ms", a.speed), ("damping", a.damping), ("length", a.length), ("dt", a.dt),
                        ("solver_step", a.solver_step), ("setting", a.setting), ("samples", a.samples),
-                       ("scatter_seed", a.scatter_seed)):
+                       ("scatter_seed", a.scatter_seed), ("max_runs", a.max_runs)):
         if value is not None:
             if key.startswith("speeds_"):
                 spec.pop("speeds_mph", None), spec.pop("speeds_ms", None)
@@ -945,6 +990,7 @@ def spec_from_args(a) -> dict:
 
 
 def cmd_sweep(a) -> int:
+    check_writable(a.out)
     spec = spec_from_args(a)
     if a.chunk is not None and a.chunk < 1:
         raise InputError(f"--chunk must be >= 1, got {a.chunk}")
@@ -976,6 +1022,10 @@ def cmd_sweep(a) -> int:
 
 
 def cmd_summarize(a) -> int:
+    if a.out:
+        check_writable(a.out)
+    if a.plot:
+        check_writable(a.plot, "--plot", directory=True)
     stats = summarize(a.store, a.characteristic)
     text = format_summary(stats, "csv" if a.csv else "markdown", a.characteristic)
     if a.out:
@@ -1008,7 +1058,8 @@ def add_subcommands(sub) -> None:
     g.add_argument("--name")
     g.add_argument("--truck", type=_list(str, "--truck"), help="H20_44,HS20_44")
     g.add_argument("--road-class", type=_list(str, "--road-class"), help="psd road classes, e.g. good,poor")
-    g.add_argument("--method", choices=("filter", "harmonic"), default="filter")
+    g.add_argument("--method", choices=("filter", "harmonic"), default="filter",
+                   help="psd road generation (docs/road-algorithm.md)")
     g.add_argument("--average", choices=AVERAGES, default="none",
                    help="psd road averaging with --road-class: none | profile | response "
                         "(docs/paper-readings.md)")
@@ -1017,8 +1068,8 @@ def add_subcommands(sub) -> None:
     g.add_argument("--bump", action="store_true", help="add the paper's step bump")
     g.add_argument("--flat", action="store_true", help="add a flat road")
     g.add_argument("--seeds", dest="seed_range", help="'1-25' or '1,2,5'")
-    g.add_argument("--mph", type=_list(float, "--mph"), help="speeds, mph")
-    g.add_argument("--speed", type=_list(float, "--speed"), help="speeds, m/s")
+    speed_options(g, "speeds, m/s", "speeds, mph", speed={"type": _list(float, "--speed")},
+                  mph={"type": _list(float, "--mph")})
     g.add_argument("--damping", type=_list(float, "--damping"), help="damping ratios")
     g.add_argument("--length", type=float, help="distance travelled, m (default 800 ft)")
     g.add_argument("--dt", type=float, help="communication step, s")
@@ -1029,6 +1080,8 @@ def add_subcommands(sub) -> None:
                    help="uniform:REL | uniform:LOW:HIGH | normal:REL_STD | normal:MEAN:STD")
     g.add_argument("--samples", type=int, help="vehicle samples (with --scatter)")
     g.add_argument("--scatter-seed", type=int)
+    g.add_argument("--max-runs", type=int, help=f"refuse a sweep of more runs (default {MAX_RUNS:,}; "
+                   "counted before the runs are made, --dry-run too)")
     s.set_defaults(func=cmd_sweep)
 
     m = sub.add_parser("summarize", help="statistics of a sweep's store per case group; plots")

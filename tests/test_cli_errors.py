@@ -213,3 +213,72 @@ def test_a_bug_is_not_reported_as_a_usage_error(monkeypatch):
     monkeypatch.setattr(cli, "run_case", broken)
     with pytest.raises(ZeroDivisionError):
         cli.main(RUN)
+
+
+# ---- the command line's rough edges (issue 14) --------------------------------------------------
+
+def test_speed_and_mph_together_are_an_error(capsys):
+    for argv in (RUN + ["--speed", "10"], ["ssp", "--speed", "10", "--mph", "20", "--out", "x.ssp"],
+                 ["sweep", "--out", "x.db", "--speed", "10", "--mph", "20"]):
+        with pytest.raises(SystemExit) as exc:
+            cli.main(argv)
+        assert exc.value.code == 2
+        assert "not allowed with argument" in capsys.readouterr().err
+
+
+def test_an_unknown_parameter_suggests_the_close_ones(fmus, tmp_path, capsys):
+    one_line_error(capsys, ["run", "--truck", "HS20_44", "--road", "bump", "--mph", "20", "--set", "body.mass=3"],
+                   "has no variable 'body.mass'", "'tractor.mass'", "'trailer.mass'")
+    one_line_error(capsys, RUN + ["--set", "axle[1].springStifness=1e6"], "'axle[1].springStiffness'")
+    one_line_error(capsys, ["sweep", "--out", str(tmp_path / "s.db"), "--truck", "HS20_44", "--bump", "--mph", "20",
+                            "--set", "body.mass=1,2"], "has no parameter 'body.mass'", "'tractor.mass'")
+
+
+def test_version_and_defaults_in_help(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["--version"])
+    from importlib.metadata import version
+    assert capsys.readouterr().out.strip() == f"truck-impact {version('truck-impact')}"
+    with pytest.raises(SystemExit):
+        cli.main(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for shown in ("(default: HS20_44)", "(default: psd)", "(default: good)", "(default: paper)"):
+        assert shown in text
+    assert "(default: None)" not in text
+
+
+@pytest.mark.parametrize("model", ["H20_44", "HS20_44", "RoadProfile"])
+def test_params_lists_every_parameter_with_unit_value_and_provenance(fmus, capsys, model):
+    import tomllib
+
+    from harness.fmu import load
+    assert cli.main(["params", model, "--csv"]) == 0
+    import csv
+    import io
+    rows = {r["name"]: r for r in csv.DictReader(io.StringIO(capsys.readouterr().out))}
+    md = load(fmus[model])[1]
+    params = [v for v in md.modelVariables if v.causality == "parameter"]
+    assert list(rows) == [v.name for v in params]
+    for v in params:
+        assert rows[v.name]["value"] == v.start and rows[v.name]["unit"] == (v.unit or "")
+    toml_path = fmus[model].parents[2] / "fmu_src" / model / "parameters.toml"
+    if model != "RoadProfile" and toml_path.is_file():
+        toml = tomllib.loads(toml_path.read_text())
+        for name, entry in toml.items():
+            assert rows[name]["provenance"] == entry["provenance"] and rows[name]["note"] == entry.get("note", "")
+    assert cli.main(["params", model]) == 0
+    text = capsys.readouterr().out
+    assert text.count("\n") == len(params) + 2 and "{" not in text
+
+
+def test_no_python_dict_in_printed_output_or_ssp_descriptions(fmus, tmp_path, capsys):
+    import zipfile
+    assert cli.main(RUN) == 0
+    ssp = tmp_path / "case.ssp"
+    assert cli.main(["ssp", "--truck", "H20_44", "--road", "bump", "--mph", "20", "--out", str(ssp)]) == 0
+    out = capsys.readouterr().out
+    assert "stepBump road (bumpHeight" in out
+    with zipfile.ZipFile(ssp) as z:
+        ssd = z.read("SystemStructure.ssd").decode()
+    for text in (out, ssd):
+        assert "{'" not in text and "':" not in text
