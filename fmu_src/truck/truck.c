@@ -31,12 +31,43 @@ void truck_write_body(Slave *s, int first, double z, double pitch, double roll, 
     r[0] = z, r[1] = pitch, r[2] = roll, r[3] = vz, r[4] = pitch_rate, r[5] = roll_rate;
 }
 
+/* The run-in (runInLength L > 0): the share of the road input felt after travelling d,
+   (1 - cos(pi |d| / L)) / 2 up to L, then 1; *slope = its derivative in d. */
+static double run_in(double d, double L, double *slope) {
+    double a = fabs(d);
+    if (a >= L) {
+        *slope = 0.0;
+        return 1.0;
+    }
+    const double pi = 3.14159265358979323846;
+    *slope = (d < 0 ? -0.5 : 0.5) * pi / L * sin(pi * a / L);
+    return 0.5 * (1.0 - cos(pi * a / L));
+}
+
 /* the surface under each wheel: road elevation + deck deflection (two inputs, so a road and a
-   bridge are separate connections), with their input derivatives */
-static void read_road(const Slave *s, double z[], double dz[]) {
+   bridge are separate connections), with their input derivatives. During a run-in the road
+   part is scaled by run_in(travel): over a step of h > 0 linearly between the step's ends
+   (the travel at the end from the speed and its derivative), at an instant (h = 0) with the
+   exact derivative. Without a run-in, or after it, the inputs as they are. */
+static void read_road(const Slave *s, double h, double z[], double dz[]) {
+    const double *r = s->d.r, *dr = s->d.dr;
+    double L = r[R_runInLength], d0 = s->d.m.travel;
+    if (!(L > 0.0) || fabs(d0) >= L) {
+        for (int w = 0; w < N_WHEELS; w++) {
+            z[w] = r[R_wheel_zRoad(w + 1)] + r[R_wheel_zDeck(w + 1)];
+            dz[w] = dr[R_wheel_zRoad(w + 1)] + dr[R_wheel_zDeck(w + 1)];
+        }
+        return;
+    }
+    double v = r[R_speed], a = dr[R_speed], g0, g1, k0, k1;
+    double d1 = d0 + v * h + 0.5 * a * h * h;
+    g0 = run_in(d0, L, &k0);
+    g1 = run_in(d1, L, &k1);
     for (int w = 0; w < N_WHEELS; w++) {
-        z[w] = s->d.r[R_wheel_zRoad(w + 1)] + s->d.r[R_wheel_zDeck(w + 1)];
-        dz[w] = s->d.dr[R_wheel_zRoad(w + 1)] + s->d.dr[R_wheel_zDeck(w + 1)];
+        double zr = r[R_wheel_zRoad(w + 1)], dzr = dr[R_wheel_zRoad(w + 1)];
+        z[w] = g0 * zr + r[R_wheel_zDeck(w + 1)];
+        dz[w] = (h > 0.0 ? (g1 * (zr + dzr * h) - g0 * zr) / h : g0 * dzr + zr * k0 * v)
+                + dr[R_wheel_zDeck(w + 1)];
     }
 }
 
@@ -89,7 +120,7 @@ fmi2Status model_initialize(Slave *s) {
         return fmi2Error;
     }
     double z[VEH_MAX_WHEELS], dz[VEH_MAX_WHEELS];
-    read_road(s, z, dz);
+    read_road(s, 0.0, z, dz);
     if (!veh_equilibrium(&m->v, z, m->y, err, sizeof err)) {
         LOG_ERROR(s, "initialization: %s", err);
         return fmi2Error;
@@ -125,7 +156,7 @@ fmi2Status model_do_step(Slave *s, double t, double h) {
     }
     int n_sub = substeps < 1 ? 1 : (int)substeps;
     double z[VEH_MAX_WHEELS], dz[VEH_MAX_WHEELS];
-    read_road(s, z, dz);
+    read_road(s, h, z, dz);
     char err[400];
     int bad = veh_integrate(&m->v, m->y, z, dz, h, n_sub, err, sizeof err);
     if (bad) {
@@ -148,7 +179,7 @@ fmi2Status model_do_step(Slave *s, double t, double h) {
 
 fmi2Status model_update_outputs(Slave *s) {
     double z[VEH_MAX_WHEELS], dz[VEH_MAX_WHEELS];
-    read_road(s, z, dz);
+    read_road(s, 0.0, z, dz);
     write_outputs(s, z, dz);
     return fmi2OK;
 }
@@ -171,7 +202,7 @@ int model_check_state(const SlaveData *d, char *why, size_t whylen) {
         return 0;
     }
     double z[VEH_MAX_WHEELS], dz[VEH_MAX_WHEELS];
-    read_road(&tmp, z, dz);
+    read_road(&tmp, 0.0, z, dz);
     if (!veh_check_range(&ref, d->m.y, z, err, sizeof err) || !isfinite(d->m.travel)) {
         snprintf(why, whylen, "vehicle state: %s", isfinite(d->m.travel) ? err : "travel is not finite");
         return 0;

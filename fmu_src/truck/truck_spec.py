@@ -26,6 +26,12 @@ COMMON_PARAMETERS = [
         "transverse position of the truck's centre line from the lane's (deck's) reference "
         "line, positive to the left of the direction of travel: wheel[i].y = laneOffset "
         "+ axle[j].tireTrack (left wheel) or - axle[j].tireTrack (right wheel)", "finite"),
+    Var("runInLength", "Real", "parameter", "fixed", 0.0, "m",
+        "start-up for masters that do not iterate initialization: over the first runInLength "
+        "metres travelled the truck feels the road input wheel[i].zRoad scaled from 0 to 1 "
+        "(raised cosine), so it starts in equilibrium on a flat road and the road rises under it "
+        "without a jolt (zDeck is not scaled); 0 (default) = off, the road as given",
+        "nonnegative"),
 ]
 
 
