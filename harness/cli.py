@@ -246,6 +246,17 @@ def cmd_params(a) -> int:
     return 0
 
 
+def cmd_bridge(a) -> int:
+    """``bridge`` on the bridge FMU (harness.ssp) or, with ``--engine opensees``, on the
+    OpenSees deck (harness.opensees_bridge, docs/bridge.md); chosen here so that neither
+    module imports the other both ways."""
+    if getattr(a, "engine", None) == "opensees":
+        from .opensees_bridge import cmd_bridge as run
+    else:
+        from .ssp import cmd_bridge as run
+    return run(a)
+
+
 def version() -> str:
     from importlib.metadata import PackageNotFoundError
     from importlib.metadata import version as dist_version
@@ -342,6 +353,7 @@ def parser() -> argparse.ArgumentParser:
             help="the master's stepping loop: fast (compiled, the "
             "default when built) or python (the reference); the same numbers to the bit"
             + ("; opensees: the deck of --spec in OpenSees (extra opensees), Python loop" if bridge else ""))
+    sub.choices["bridge"].set_defaults(func=cmd_bridge)
     q = sub.add_parser("params", help="every parameter of a model's FMU: value, unit, provenance")
     q.add_argument("model", choices=MODELS)
     q.add_argument("--csv", action="store_true", help="as CSV")

@@ -433,9 +433,8 @@ def cmd_ssp(a) -> int:
 
 
 def cmd_bridge(a) -> int:
-    if getattr(a, "engine", None) == "opensees":   # the deck in OpenSees (docs/bridge.md)
-        from .opensees_bridge import cmd_bridge as opensees_bridge
-        return opensees_bridge(a)
+    """``truck-impact bridge`` on the bridge FMU (with ``--engine opensees`` harness.cli runs
+    harness.opensees_bridge.cmd_bridge instead, which builds its case here)."""
     if a.spec:
         raise InputError("--spec is the OpenSees deck's: give --engine opensees")
     from .coupling import coupled_run
