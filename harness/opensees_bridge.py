@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -264,23 +265,31 @@ class OpenSeesBridge:
             return
         need = np.unique(nodes[~st["nodes"][nodes]])
         if len(need):
-            v = np.array(self.m.eval("ti_nodes {" + " ".join(str(i + 1) for i in need) + "}").split(), float)
-            st["w"][need], st["theta"][need] = v[0::2], v[1::2]
-            st["nodes"][need] = True
+            self._set_nodes(need, np.array(self.m.eval("ti_nodes {" + " ".join(str(i + 1) for i in need)
+                                                       + "}").split(), float))
 
     def _forces(self) -> dict:
         """Mid-span moments, support moments and reactions of the current state."""
         st = self._state
         if st["forces"] is True:
             return st
-        f = np.array(self.m.eval("ti_forces").split(), float).reshape(-1, 6)
+        self._set_forces(np.array(self.m.eval("ti_forces").split(), float))
+        return st
+
+    def _set_nodes(self, nodes: np.ndarray, v: np.ndarray):
+        st = self._state
+        st["w"][nodes], st["theta"][nodes] = v[0::2], v[1::2]
+        st["nodes"][nodes] = True
+
+    def _set_forces(self, f: np.ndarray):
+        st = self._state
+        f = f.reshape(-1, 6)
         row = {e: k for k, e in enumerate(self._force_elements)}
         st["mid_moment"] = np.array([f[row[e], 5] for e in self.mesh.mid_elements])
         st["sup_moment"] = np.array([f[row[e], 5] if end else -f[row[e], 2] for e, end in self.mesh.support_elements])
         r = np.array([sum(f[row[e], i] for e, i in adj) for adj in self._sup_adj])
         st["reaction"] = np.array([part.sum() for part in np.split(r, np.cumsum(self._sup_count)[:-1])])
         st["forces"] = True
-        return st
 
     def _locate(self, xi: np.ndarray):
         """(element index, xi within it / its length, on the deck) of deck positions ``xi``."""
@@ -441,7 +450,7 @@ class OpenSeesBridge:
 
     def _read(self, index) -> np.ndarray:
         nw = self.nw
-        z = self.deflection_at(self.x - self.start)
+        z = self.deflection_at(self.x - self.start) if any(2 * nw <= i < 3 * nw for i in index) else np.zeros(nw)
         if max(index, default=0) < 3 * nw:          # the deck under the wheels only
             return np.concatenate([self.x, self.force, z])[index]
         self._nodes(np.array(self.mesh.mid_nodes))
@@ -463,13 +472,21 @@ class OpenSeesBridge:
         if self._analysis is None:
             self._start_transient(h)
         x_end = self.x + self.dxdt * h - self.start
-        ok = self.m.eval(self._load_script(x_end, self.force) + f"; analyze 1 {float(h)!r}")
-        if str(ok).strip() not in ("0", ""):
-            raise RuntimeError(f"the OpenSees bridge: the transient step at t = {self.time:g} failed ({ok})")
+        # one call: the loads, the step, and the state the next reads will want (the nodes
+        # around the positions reached, the mid-spans, the end forces)
+        e, _, on = self._locate(x_end)
+        nodes = np.unique(np.concatenate([self.mesh.left[e[on]], self.mesh.left[e[on]] + 1, self.mesh.mid_nodes]))
+        out = self.m.eval(self._load_script(x_end, self.force) + f"; concat [analyze 1 {float(h)!r}] [ti_nodes {{"
+                          + " ".join(str(i + 1) for i in nodes) + "}] [ti_forces]").split()
+        if out[0] != "0":
+            raise RuntimeError(f"the OpenSees bridge: the transient step at t = {self.time:g} failed ({out[0]})")
         self.dxdt[:] = 0.0                   # derivatives hold for one step, as the FMUs'
         self.time += h
         self.steps += 1
         self._changed()
+        v = np.array(out[1:], float)
+        self._set_nodes(nodes, v[:2 * len(nodes)])
+        self._set_forces(v[2 * len(nodes):])
 
     def terminate(self):
         try:
@@ -507,6 +524,7 @@ class CrossingResult:
     static: dict                   # OpenSeesBridge.static_maxima of the truck's static loads
     frequencies: np.ndarray        # bending frequencies, Hz
     seconds: float                 # wall time of the stepping loop
+    cpu_seconds: float = 0.0       # CPU time of the run (this process: the loop and its set-up)
 
     def amplification(self) -> dict:
         """Dynamic / static maxima per span (``deflection``, ``moment`` at mid-span) and per
@@ -549,13 +567,14 @@ def crossing_run(case, spec: BridgeSpec, outputs: list[str] | None = None, order
             _influence[key] = deck.influence_lines()
         deck._il = _influence[key]
         road.initialize()
+        cpu = time.process_time()
         res = run(case.truck, road, Speed(case.speed), case.t_end, case.dt, outputs=outputs,
                   interpolate=interpolate, truck_instance=truck, rate=case.road_rate, order=order,
                   extras=[bridge_extra(deck, nw, recorded(spec))], engine="python")
         loads = np.array([truck.get(f"wheel[{i}].tireForceStatic") for i in range(1, nw + 1)])
         static = deck.static_maxima(offsets, loads)
         return CrossingResult(case, spec, start, res, res.extras[0], static, deck.frequencies,
-                              res.loop_seconds)
+                              res.loop_seconds, time.process_time() - cpu)
     finally:
         truck.terminate()
         road.terminate()
@@ -606,8 +625,8 @@ def cmd_bridge(a) -> int:
         m = res.bridge[f"support[{k}].moment"].min()
         print(f"{f'support {k} moment kN.m':<24} {m / 1e3:12.2f} {res.static['support_moment'][k - 1] / 1e3:12.2f} "
               f"{ratio:14.4f}")
-    print(f"run time: {res.seconds:.2f} s for {steps} steps ({res.seconds / steps * 1e3:.3f} ms per step), "
-          "Python loop")
+    print(f"run time: {res.seconds:.2f} s wall, {res.cpu_seconds:.2f} s CPU for {steps} steps "
+          f"({res.cpu_seconds / steps * 1e3:.3f} ms of CPU per step), Python loop")
     if a.out:
         write_atomic(Path(a.out), csv_text(["time"] + res.bridge.names + res.truck.names,
                                            [res.truck.t, res.bridge.data, res.truck.data]))
