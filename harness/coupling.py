@@ -32,6 +32,7 @@ static influence line of the beam (:func:`static_midspan`), or a crawl-speed run
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -39,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .cases import BUMP_LENGTH, Case
-from .fmu import FMUInstance
+from .fmu import FMUInstance, pooled
 from .master import ORDERS, Extra, Result, Speed, fmu_path, run, wheel_count
 
 BRIDGE_OUTPUTS = ("midspan.deflection", "midspan.moment")
@@ -98,10 +99,11 @@ def coupled_run(case: Case, bridge: dict | None = None, outputs: list[str] | Non
     if bridge is not None:   # the FMU checks its parameters when initialization ends: say why now
         with FMUInstance(fmu_path("Bridge"), "bridge", bridge) as probe:
             probe.initialize()
-    road = FMUInstance(fmu_path("RoadProfile"), "road", case.road_params)
-    br = FMUInstance(fmu_path("Bridge"), "bridge", bridge) if bridge is not None else None
-    truck = FMUInstance(fmu_path(case.truck), "truck", {**case.truck_params, "startPosition": case.start_position})
-    try:
+    with contextlib.ExitStack() as stack:   # instances of earlier runs, reset (fmu.pooled)
+        road = stack.enter_context(pooled(fmu_path("RoadProfile"), "road", case.road_params))
+        br = stack.enter_context(pooled(fmu_path("Bridge"), "bridge", bridge)) if bridge is not None else None
+        truck = stack.enter_context(pooled(fmu_path(case.truck), "truck",
+                                           {**case.truck_params, "startPosition": case.start_position}))
         road.initialize()
         nw = wheel_count(truck)
         extras = [bridge_extra(br, nw, bridge_outputs)] if br is not None else []
@@ -117,11 +119,6 @@ def coupled_run(case: Case, bridge: dict | None = None, outputs: list[str] | Non
             params[name] = br.get(name)
         params["f1"] = br.get("mode[1].omega") / (2 * math.pi)
         return CoupledResult(case, res, params, res.extras[0], offsets, loads)
-    finally:
-        truck.terminate()
-        if br is not None:
-            br.terminate()
-        road.terminate()
 
 
 # ---- the static reference ------------------------------------------------------------------
