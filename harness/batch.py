@@ -15,17 +15,24 @@ from .common import InputError
 
 
 class Progress:
-    """A one-line progress bar on stderr: done/total, runs per second, time left."""
+    """A one-line progress bar on stderr: done/total, runs per second, time left. With
+    ``enabled=None`` and no terminal (a log, a pipe), one line when the stage is done."""
 
     def __init__(self, total: int, label: str = "runs", stream=None, enabled: bool | None = None):
         self.total, self.label, self.done, self.failed = total, label, 0, 0
         self.stream = stream or sys.stderr
         self.enabled = self.stream.isatty() if enabled is None else enabled
+        self.summary = enabled is None and not self.enabled
         self.t0 = time.perf_counter()
 
     def update(self, n: int = 1, failed: int = 0):
         self.done += n
         self.failed += failed
+        if self.summary and self.done >= self.total:
+            fail = f", {self.failed} failed" if self.failed else ""
+            self.stream.write(f"{self.label}: {self.done} runs{fail} in "
+                              f"{time.perf_counter() - self.t0:.1f} s\n")
+            self.stream.flush()
         if not self.enabled:
             return
         el = time.perf_counter() - self.t0

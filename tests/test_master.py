@@ -218,3 +218,19 @@ def test_cleanup_frees_the_pool(fmus):
     assert not a._alive
     with pooled(fmus["H20_44"], "t") as b:
         assert b is not a and b._alive
+
+
+def test_progress_without_a_terminal_is_one_line_per_stage():
+    import io
+
+    from harness.batch import Progress
+    log = io.StringIO()                        # not a terminal
+    bar = Progress(3, "paper runs", stream=log)
+    for _ in range(3):
+        bar.update()
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("paper runs: 3 runs in ")
+    quiet = io.StringIO()
+    bar = Progress(2, "x", stream=quiet, enabled=False)
+    bar.update(2)
+    assert quiet.getvalue() == ""
