@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
@@ -46,6 +47,10 @@ SSD_NAME = "SystemStructure.ssd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 TRUCK_RECORDED = ("tireForce", "suspensionForce")
 BRIDGE_RECORDED = ("midspan.deflection", "midspan.moment")
+# One parameter-set name for every component: tools that apply one named set at a time
+# (Ecos: EcosSimulation.init(parameter_set=...)) then apply the truck's, the road's and the
+# bridge's values together.
+PARAMETER_SET = "case"
 
 
 def _q(tag: str) -> str:
@@ -60,6 +65,22 @@ def _el(parent, tag, **attrib):
 def _variables(fmu: Path) -> dict:
     from fmpy import read_model_description
     return {v.name: v for v in read_model_description(str(fmu)).modelVariables}
+
+
+BASE_UNIT = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _units(fmu: Path) -> dict:
+    """The FMU's unit definitions: name -> {SI exponent: value, factor, offset} (non-zero)."""
+    from fmpy import read_model_description
+    out = {}
+    for u in read_model_description(str(fmu)).unitDefinitions:
+        b = u.baseUnit
+        attrs = {k: str(getattr(b, k)) for k in BASE_UNIT if b is not None and getattr(b, k)}
+        if b is not None and (b.factor != 1.0 or b.offset != 0.0):
+            attrs.update(factor=repr(float(b.factor)), offset=repr(float(b.offset)))
+        out[u.name] = attrs
+    return out
 
 
 def _literal(var, value) -> tuple[str, str]:
@@ -93,13 +114,14 @@ class Component:
         conns = _el(c, "ssd:Connectors")
         for n in self.connectors:
             v = vars_[n]      # the kind is the FMI 2.0 causality (input, output, parameter)
-            _el(_el(conns, "ssd:Connector", name=n, kind=v.causality), f"ssc:{_literal(v, 0)[0]}")
+            unit = {"unit": v.unit} if v.type == "Real" and v.unit else {}
+            _el(_el(conns, "ssd:Connector", name=n, kind=v.causality), f"ssc:{_literal(v, 0)[0]}", **unit)
         if self.params:
             unknown = [n for n in self.params if n not in vars_]
             if unknown:
                 raise InputError(unknown_name(self.fmu.name, unknown[0], vars_))
             pv = _el(_el(_el(c, "ssd:ParameterBindings"), "ssd:ParameterBinding"), "ssd:ParameterValues")
-            ps = _el(pv, "ssv:ParameterSet", version="1.0", name=f"{self.name}Parameters")
+            ps = _el(pv, "ssv:ParameterSet", version="1.0", name=PARAMETER_SET)
             plist = _el(ps, "ssv:Parameters")
             for n, value in self.params.items():
                 kind, text = _literal(vars_[n], value)
@@ -147,6 +169,19 @@ def system_description(case: Case, bridge: dict | None = None, name: str = "truc
     conns = _el(system, "ssd:Connections")
     for a, b, c, d in links:
         _el(conns, "ssd:Connection", startElement=a, startConnector=b, endElement=c, endConnector=d)
+    # the connectors' units (their FMUs' definitions): SSP tools convert or check by them
+    used = {}
+    for c in components:
+        vars_, units = _variables(c.fmu), _units(c.fmu)
+        for n in c.connectors:
+            u = vars_[n].unit if vars_[n].type == "Real" else None
+            if u:
+                if used.setdefault(u, units[u]) != units[u]:
+                    raise InputError(f"unit {u!r} is defined differently by the FMUs")
+    if used:
+        units_el = _el(root, "ssd:Units")
+        for u in sorted(used):
+            _el(_el(units_el, "ssc:Unit", name=u), "ssc:BaseUnit", **used[u])
     exp = _el(root, "ssd:DefaultExperiment", startTime=0.0, stopTime=repr(case.t_end))
     ann = _el(_el(exp, "ssd:Annotations"), "ssc:Annotation", type="com.opensimulationplatform")
     _el(_el(ann, "osp:Algorithm"), "osp:FixedStepAlgorithm", baseStepSize=repr(case.dt))
@@ -167,6 +202,43 @@ def schema_errors(ssd_text: str) -> list[str]:
     return [] if ok else [f"line {e.line}: {e.message}" for e in schema.error_log]
 
 
+OSP_MD_NS = "https://open-simulation-platform.com/OspModelDescription/1.0.0"
+
+
+def osp_model_description(fmu: Path) -> str:
+    """The FMU's ``<modelName>_OspModelDescription.xml`` (OSP-IS 1.0): its units and a variable
+    group per wheel (the variables a deck or road connects: ``wheel[i].*`` except the per-wheel
+    statics), so OSP tools (libcosim's OSP configurations, Kopl, the OSP validator) see which
+    variables belong together. The file goes beside the FMU, where OSP tools look for it."""
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu))
+    root = ET.Element("OspModelDescription", {"xmlns": OSP_MD_NS, "version": "1.0"})
+    units_el = ET.SubElement(root, "UnitDefinitions")
+    units = _units(fmu)
+    used = set()
+    groups = ET.SubElement(root, "VariableGroups")
+    wheels: dict[int, list] = {}
+    for v in md.modelVariables:
+        m = re.fullmatch(r"wheel\[(\d+)\]\.(\w+)", v.name)
+        if m and v.causality in ("input", "output") and v.type == "Real":
+            wheels.setdefault(int(m[1]), []).append(v)
+    for i in sorted(wheels):
+        g = ET.SubElement(groups, "Generic", {"name": f"wheel{i}"})
+        for v in wheels[i]:
+            ET.SubElement(g, "Variable", {"ref": v.name, **({"unit": v.unit} if v.unit else {})})
+            if v.unit:
+                used.add(v.unit)
+    for u in sorted(used):
+        ET.SubElement(ET.SubElement(units_el, "Unit", {"name": u}), "BaseUnit", units[u])
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def osp_model_description_name(fmu: Path) -> str:
+    from fmpy import read_model_description
+    return f"{read_model_description(str(fmu)).modelName}_OspModelDescription.xml"
+
+
 def write_ssp(case: Case, path: str | Path, bridge: dict | None = None) -> Path:
     """Write the .ssp of a case (validated first; written to a temporary name, then renamed)."""
     path = check_writable(path)
@@ -183,6 +255,7 @@ def write_ssp(case: Case, path: str | Path, bridge: dict | None = None) -> Path:
             z.writestr(SSD_NAME, text)
             for c in components:
                 z.write(c.fmu, f"resources/{c.fmu.name}")
+                z.writestr(f"resources/{osp_model_description_name(c.fmu)}", osp_model_description(c.fmu))
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)

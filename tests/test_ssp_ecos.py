@@ -1,0 +1,120 @@
+"""The SSP packages in Ecos (ecospy), a second OSP master: one parameter set for every
+component, units on the connectors, an OSP model description beside each FMU; Ecos runs the
+package with the truck's and the road's parameters and equals libcosim (docs/drop-in.md)."""
+from __future__ import annotations
+
+import ctypes
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+from harness.cases import MPH, make_case, road_case
+from harness.ssp import NS, OSP_MD_NS, PARAMETER_SET, run_libcosim, write_ssp
+
+
+def ecos():
+    """ecospy, whose libecosc.so needs libtbb.so.12 (the `tbb` wheel installs it into the
+    environment's lib/, which the loader does not search: loaded here first)."""
+    tbb = Path(sys.prefix) / "lib" / "libtbb.so.12"
+    if tbb.exists():
+        ctypes.CDLL(str(tbb), mode=ctypes.RTLD_GLOBAL)
+    try:
+        import ecospy
+    except (ImportError, OSError) as exc:
+        pytest.skip(f"ecospy does not load: {exc}")
+    ecospy.EcosLib.set_log_level("warn")
+    return ecospy
+
+
+STATE_OUTPUTS = [f"wheel[{i}].suspensionForce" for i in range(1, 5)] + ["body.z", "body.pitch", "axle[1].z"]
+
+
+def psd_case(run_in=None):
+    """H20-44 at 45 mph on an average road (a String parameter away from the road FMU's
+    default: Ecos must set it), seed 3, 1 s."""
+    c = road_case("H20_44", 45 * MPH, "average", 3)
+    params = {**c.truck_params, **({"runInLength": run_in} if run_in else {})}
+    return make_case("H20_44", c.speed, c.road_params, params, 1.0, c.dt, c.start_position)
+
+
+def run_ecos(path, case, names, parameter_set=PARAMETER_SET):
+    sim = ecos().EcosSimulation(case.dt, ssp_path=str(path))
+    try:
+        sim.init(0.0, parameter_set)
+        applied = {"speed": sim.get_real("truck::speed"), "seed": sim.get_integer("road::seed"),
+                   "roadClass": sim.get_string("road::roadClass")}
+        rows = []
+        for _ in range(int(round(case.t_end / case.dt))):
+            sim.step()
+            rows.append([sim.get_real(f"truck::{n}") for n in names])
+        return np.array(rows), applied
+    finally:
+        sim.terminate()
+        sim.free()
+
+
+def test_package_for_other_tools(fmus, tmp_path):
+    path = write_ssp(psd_case(), tmp_path / "psd.ssp")
+    with zipfile.ZipFile(path) as z:
+        ssd = ET.fromstring(z.read("SystemStructure.ssd"))
+        files = set(z.namelist())
+        osp = {n: ET.fromstring(z.read(n)) for n in files if n.endswith("_OspModelDescription.xml")}
+        mds = {n: read_model_description(z.open(n)) for n in files if n.endswith(".fmu")}
+    # one parameter-set name for all
+    names = {ps.get("name") for ps in ssd.iter(f"{{{NS['ssv']}}}ParameterSet")}
+    assert names == {PARAMETER_SET}
+    # every Real connector has its variable's unit, defined once in ssd:Units like the FMU's
+    units = {u.get("name"): u.find("ssc:BaseUnit", NS).attrib for u in ssd.findall("ssd:Units/ssc:Unit", NS)}
+    for comp in ssd.iter(f"{{{NS['ssd']}}}Component"):
+        md = mds[comp.get("source")]
+        var = {v.name: v for v in md.modelVariables}
+        defs = {u.name: u.baseUnit for u in md.unitDefinitions}
+        for conn in comp.findall("ssd:Connectors/ssd:Connector", NS):
+            real = conn.find("ssc:Real", NS)
+            v = var[conn.get("name")]
+            assert real.get("unit") == v.unit, conn.get("name")
+            b = defs[v.unit]
+            assert {k: int(x) for k, x in units[v.unit].items()} == \
+                {k: getattr(b, k) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad") if getattr(b, k)}
+        # an OSP model description beside the FMU: one group per wheel of its variables
+        doc = osp[f"resources/{md.modelName}_OspModelDescription.xml"]
+        assert doc.tag == f"{{{OSP_MD_NS}}}OspModelDescription"
+        groups = doc.findall(f"{{{OSP_MD_NS}}}VariableGroups/*")
+        assert [g.get("name") for g in groups][:2] == ["wheel1", "wheel2"]
+        defined = {u.get("name") for u in doc.iter(f"{{{OSP_MD_NS}}}Unit")}
+        for g in groups:
+            for v in g:
+                assert v.get("ref") in var and v.get("unit") == var[v.get("ref")].unit in defined
+    assert len(osp) == 2
+
+
+def test_ecos_applies_both_parameter_sets_and_equals_libcosim(fmus, tmp_path):
+    """With the shared name Ecos applies the truck's and the road's values (speed; seed and
+    the String roadClass). With the trucks' runInLength (Ecos leaves initialization before the
+    road's values reach the truck: the run-in makes the start the same), the truck's state
+    outputs equal libcosim's run to 1e-12 of their peaks (measured 1.5e-13)."""
+    case = psd_case(run_in=10.0)
+    path = write_ssp(case, tmp_path / "psd.ssp")
+    got, applied = run_ecos(path, case, STATE_OUTPUTS)
+    assert applied == {"speed": case.speed, "seed": 3, "roadClass": "average"}
+    _, rec = run_libcosim(path, {"truck": STATE_OUTPUTS})
+    for k, name in enumerate(STATE_OUTPUTS):
+        ref = rec["truck"][name]
+        assert np.max(np.abs(got[:, k] - ref)) < 1e-12 * np.max(np.abs(ref)), name
+
+
+def test_ecos_without_run_in_starts_off_the_road(fmus, tmp_path):
+    """What the run-in is for: without it the truck leaves Ecos's initialization in
+    equilibrium on the road FMU's start values, not on the road under it (measured: the
+    suspension forces 16 % of their peak away from libcosim's)."""
+    case = psd_case()
+    path = write_ssp(case, tmp_path / "psd.ssp")
+    got, _ = run_ecos(path, case, STATE_OUTPUTS[:1])
+    _, rec = run_libcosim(path, {"truck": STATE_OUTPUTS[:1]})
+    ref = rec["truck"][STATE_OUTPUTS[0]]
+    assert np.max(np.abs(got[:, 0] - ref)) > 0.05 * np.max(np.abs(ref))
