@@ -39,6 +39,9 @@ sys.path.insert(0, str(FMU_SRC))
 from fmuspec import DISPLAY_UNITS, TYPES, UNITS, ModelSpec, Var  # noqa: E402
 
 GUID_PLACEHOLDER = "@GUID@"
+# every FMU's model description declares the project's license (LICENSE)
+COPYRIGHT = "Copyright (c) 2026, the truck-impact contributors"
+LICENSE = "BSD-3-Clause"
 CFLAGS = ["-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-fvisibility=hidden"]
 SANITIZE_FLAGS = ["-shared", "-fPIC", "-O1", "-g", "-std=c99", "-Wall", "-Wextra",
                   "-fvisibility=hidden", "-fno-omit-frame-pointer",
@@ -183,6 +186,8 @@ def generate_xml(spec: ModelSpec, source_files: list[str]) -> str:
            f'  guid="{GUID_PLACEHOLDER}"',
            f"  description={quoteattr(spec.description)}",
            '  generationTool="truck-impact build_fmu.py"',
+           f"  copyright={quoteattr(COPYRIGHT)}",
+           f"  license={quoteattr(LICENSE)}",
            '  variableNamingConvention="structured"',
            '  numberOfEventIndicators="0">',
            f"  <CoSimulation modelIdentifier={quoteattr(spec.identifier)}",

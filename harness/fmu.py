@@ -57,8 +57,8 @@ def load(path: str | Path):
 def cleanup():
     """Free the pooled instances (:func:`pooled`) and remove the extracted FMUs."""
     with _lock:
-        for free in _pools:
-            _free_pool(free)
+        for pool in _pools:
+            _free_pool(pool)
         for unzip, _ in _extracted.values():
             shutil.rmtree(unzip, ignore_errors=True)
         _extracted.clear()

@@ -1,28 +1,12 @@
-"""Shared fixtures: the FMUs are built once per test session with build_fmu.py."""
+"""Shared fixtures: the FMUs are built once per test session with build_fmu.py; the paper's
+tables are computed once per session. (Shared values are in tests/support.py.)"""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-
-KIP = 4448.2216  # N
-# the paper's static forces per wheel line, kips: (suspension, tire) per axle
-PAPER_STATICS = {
-    "H20_44": [(3.704, 5.260), (13.440, 15.040)],
-    "HS20_44": [(2.915, 3.995), (14.193, 15.994), (14.573, 16.012)],
-}
-
-
-# ---- another build of the FMUs (docs/reliability.md) -------------------------------------
-# TRUCK_IMPACT_FMU_DIR=build/fmus-sanitize runs the FMU tests against the ASan/UBSan build
-# (tests/test_sanitizers.py does, with the sanitizer runtime preloaded). The `fmus` fixture
-# builds into that folder; the harness reads the same variable (harness.common.fmu_dir).
-FMU_DIR = Path(os.environ.get("TRUCK_IMPACT_FMU_DIR") or ROOT / "build" / "fmus").resolve()
-SANITIZE_BUILD = FMU_DIR.name == "fmus-sanitize"
-# ---------------------------------------------------------------------------------------------
+from support import FMU_DIR, SANITIZE_BUILD
 
 
 @pytest.fixture(scope="session")
@@ -33,3 +17,11 @@ def fmus() -> dict[str, Path]:
     for p in out.values():
         assert p.exists(), p
     return out
+
+
+@pytest.fixture(scope="session")
+def paper_tables(fmus) -> dict:
+    """The paper's Tables 1-15 recomputed once per session (paper setting, 5 seeds): the
+    tests of the tables, the validation and the harness share them."""
+    from harness.paper import build_tables
+    return build_tables(list(range(1, 16)), "paper", seeds=5, workers=2, progress=False)

@@ -14,7 +14,7 @@ import build_fmu
 from harness.fmu import FMUError, FMUInstance
 from harness.master import run
 from reference.truck_reference import TruckReference
-from test_truck_physics import coordinate_outputs
+from support import coordinate_outputs
 
 TRUCKS = [m for m in build_fmu.discover()
           if any(v.name == "wheel[1].zRoad" for v in build_fmu.load_spec(m).variables)]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import build_fmu
-from conftest import SANITIZE_BUILD
+from support import SANITIZE_BUILD
 from harness.fmu import FMUError, FMUInstance
 
 MODELS = build_fmu.discover()

@@ -15,17 +15,13 @@ from __future__ import annotations
 import ctypes
 import math
 import os
-import sys
 from ctypes import c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 
 import pytest
 
-from conftest import ROOT, SANITIZE_BUILD
-
-sys.path.insert(0, str(ROOT / "tools"))
-sys.path.insert(0, str(ROOT))
-import build_fmu  # noqa: E402
-import fuzz_fmi as F  # noqa: E402
+import build_fmu
+import fuzz_fmi as F
+from support import SANITIZE_BUILD
 
 MODELS = build_fmu.discover()
 SLICE_SEEDS = range(0, 50)  # x 200 calls: 10,000 fuzzed calls per FMU, plus a quarter of the String sweep
@@ -300,14 +296,18 @@ def test_refused_instantiation_says_why(described, model):
 KNOWN_MESSAGES: dict = {}  # (model, parameter) -> why its message cannot name it (none now)
 
 
-@pytest.mark.parametrize("model", MODELS)
+# the models with String parameters, from their specs (the others have nothing to test here)
+STRING_MODELS = [m for m in MODELS if any(v.type == "String" and v.causality == "parameter"
+                                          for v in build_fmu.load_spec(m).variables)]
+
+
+@pytest.mark.parametrize("model", STRING_MODELS)
 def test_unknown_string_values_fail_initialization_naming_the_parameter(described, model):
     """Every String parameter set to a value no model knows: initialization either succeeds
     (the parameter does not apply) with finite outputs, or fails naming that parameter."""
     fmu = described[0][model]
     p0 = Probe(fmu)
-    if not p0.strings:
-        pytest.skip("no String parameters")
+    assert p0.strings, f"{model}: its spec has String parameters, the FMU none"
     for var in p0.strings:
         p = Probe(fmu).to("init")
         try:

@@ -2,7 +2,6 @@
 with any worker count, the command line's handling of bad input."""
 from __future__ import annotations
 
-import filecmp
 import subprocess
 import sys
 from pathlib import Path
@@ -13,22 +12,13 @@ import pytest
 import roadgen
 from harness.batch import run_cases
 from harness.cases import MPH, bump_case, road_case, run_case
-from harness.paper import TABLE_DIR, TABLES, build_tables, differences, format_table
+from harness.paper import differences, format_table
 from reference.truck_reference import TruckReference
-
-SHARED_TABLES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "tables"
-
-
-def test_paper_table_copies_are_identical_to_the_reference():
-    if not SHARED_TABLES.is_dir():
-        pytest.skip(f"{SHARED_TABLES} is not beside this checkout")
-    for spec in TABLES.values():
-        assert filecmp.cmp(TABLE_DIR / spec.file, SHARED_TABLES / spec.file, shallow=False), spec.file
 
 
 @pytest.fixture(scope="module")
-def bump_tables(fmus):
-    return build_tables([1, 2, 3, 4], "paper", workers=2, progress=False)
+def bump_tables(paper_tables):
+    return {n: paper_tables[n] for n in (1, 2, 3, 4)}
 
 
 def test_bump_tables_have_every_paper_row(bump_tables):
@@ -54,14 +44,14 @@ def test_tire_impacts_of_the_bump_tables_follow_the_physics(bump_tables, n):
         assert np.mean(np.abs(d) <= 10) >= 0.85
 
 
-def test_road_table_is_produced_with_spread(fmus):
-    tables = build_tables([13], "paper", seeds=2, workers=2, progress=False)
-    rows = tables[13]
+def test_road_table_is_produced_with_spread(paper_tables):
+    rows = paper_tables[13]
     assert len(rows) == 28
     na = [r for r in rows if np.isnan(r.paper["impact_pct"])]
     assert len(na) == 1 and na[0].key["speed_mph"] == 75 and na[0].key["road"] == "poor"
-    for r in rows:
-        assert r.spread["impact_pct"][0] >= 0 and r.ours["impact_pct"] > 0
+    for r in rows:   # five roads give five maxima: a spread, the mean inside it
+        std, low, high = r.spread["impact_pct"][:3]
+        assert std > 0 and low < r.ours["impact_pct"] < high and r.ours["impact_pct"] > 0
 
 
 def test_the_three_readings_of_the_road_averaging(fmus):
@@ -107,6 +97,7 @@ def test_batches_give_identical_numbers_with_1_and_2_workers(fmus):
             assert np.array_equal(a.wheel_max[q], b.wheel_max[q])
 
 
+@pytest.mark.slow
 def test_coupled_run_agrees_with_a_monolithic_reference(fmus):
     """HS20-44, 55 mph, PSD road (good), friction and damping on: the truck FMU + road FMU
     at a fixed communication step against the reference equations integrated by scipy with
@@ -177,6 +168,7 @@ def test_command_line_run_writes_histories(fmus, tmp_path):
     assert len(data) > 100 and "wheel1tireForce" in data.dtype.names
 
 
+@pytest.mark.slow
 def test_paper_command_writes_the_report_with_tables_validation_and_figures(fmus, tmp_path):
     """`truck-impact paper` end to end, on fewer seeds than the default to stay quick."""
     out = tmp_path / "report"

@@ -1,15 +1,12 @@
 """Self-checks of the Python reference model (tests/reference) on its own, against the paper and
 against physics.  Run with `-s` to see the printed tables."""
 
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reference.truck_reference import TruckReference, jenkins_rate  # noqa: E402
+from reference.truck_reference import TruckReference, jenkins_rate
 
 KIP = 4448.2216
 TRUCKS = ["H20_44", "HS20_44"]

@@ -14,7 +14,7 @@ import pytest
 
 import roadgen
 from roadgen import rng
-from test_roadgen_io import BAD_FILES, BAD_WHOLE_FILES
+from support import BAD_FILES, BAD_WHOLE_FILES
 
 SRC = Path(__file__).resolve().parents[1] / "fmu_src" / "RoadProfile" / "road_core.c"
 TOL = 1e-12

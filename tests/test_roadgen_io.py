@@ -8,31 +8,7 @@ import numpy as np
 import pytest
 
 import roadgen
-
-#: Malformed CSV files: (content, the line the error must name, a word of the message).
-BAD_FILES = [
-    ("x,zLeft\n0,0,0\n1,0,0\n", 1, "header"),
-    ("x,zRight,zLeft\n0,0,0\n1,0,0\n", 1, "header"),
-    ("# measured\n\nx,zLeft,zRight\n0,0,0\n1,0\n", 5, "3 comma-separated"),
-    ("x,zLeft,zRight\n0,0,0\n1,0,0,0\n", 3, "3 comma-separated"),
-    ("x,zLeft,zRight\n0,0,0\n1,abc,0\n", 3, "decimal"),
-    ("x,zLeft,zRight\n0,0,0\n1,nan,0\n", 3, "decimal"),
-    ("x,zLeft,zRight\n0,0,0\n1,inf,0\n", 3, "decimal"),
-    ("x,zLeft,zRight\n0,0,0\n1,0x1p3,0\n", 3, "decimal"),
-    ("x,zLeft,zRight\n0,0,0\n1,1_0,0\n", 3, "decimal"),
-    ("x,zLeft,zRight\n0,0,0\n1,,0\n", 3, "decimal"),
-    ("x,zLeft,zRight\n0,0,0\n1,1e999,0\n", 3, "range"),
-    ("x,zLeft,zRight\n0,0,0\n2,0,0\n\n2,0,0\n", 5, "increase"),
-    ("x,zLeft,zRight\r\n0,0,0\r\n-1,0,0\r\n", 3, "increase"),
-]
-#: Files without a line to name: (content, a word of the message).
-BAD_WHOLE_FILES = [
-    ("", "header"),
-    ("# only a comment\n\n", "header"),
-    ("x,zLeft,zRight\n", "2 data rows"),
-    ("x,zLeft,zRight\n0,0,0\n", "2 data rows"),
-]
-
+from support import BAD_FILES, BAD_WHOLE_FILES
 
 def write(tmp_path, text, name="road.csv"):
     path = tmp_path / name

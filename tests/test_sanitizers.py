@@ -17,11 +17,9 @@ import zipfile
 
 import pytest
 
-from conftest import ROOT, SANITIZE_BUILD
-
-sys.path.insert(0, str(ROOT / "tools"))
-import fuzz_fmi  # noqa: E402
-import memcheck  # noqa: E402
+import fuzz_fmi
+import memcheck
+from support import ROOT, SANITIZE_BUILD
 
 # What runs under the sanitizers (the FMU tests; the harness, roadgen and reference tests do
 # not load FMU binaries, or only through these same calls).
@@ -54,13 +52,14 @@ def sanitize_build():
     return {m: ROOT / "build" / "fmus-sanitize" / f"{m}.fmu" for m in build_fmu.discover()}
 
 
+@pytest.mark.slow
 def test_fmu_tests_pass_under_asan_and_ubsan_without_a_report(sanitize_build):
     env = fuzz_fmi.sanitizer_env()
     env["TRUCK_IMPACT_FMU_DIR"] = str(ROOT / "build" / "fmus-sanitize")
     env["ASAN_OPTIONS"] = "detect_leaks=0:halt_on_error=1:verify_asan_link_order=0"
     # the subprocess really loads instrumented binaries
-    probe = subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, 'tests'); import conftest; "
-                            "print(conftest.FMU_DIR, conftest.SANITIZE_BUILD)"], cwd=ROOT, env=env,
+    probe = subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, 'tests'); import support; "
+                            "print(support.FMU_DIR, support.SANITIZE_BUILD)"], cwd=ROOT, env=env,
                            capture_output=True, text=True, timeout=120)
     assert probe.stdout.split() == [str(ROOT / "build" / "fmus-sanitize"), "True"], probe
     for name, path in sanitize_build.items():

@@ -268,6 +268,7 @@ def poisoned(monkeypatch, k: int):
     return original(normalize(KILL))[k].run_id
 
 
+@pytest.mark.slow
 def test_a_run_that_kills_its_worker_is_stored_as_failed_the_others_run(fmus, tmp_path, monkeypatch):
     """Dask: the task dies with its workers (KilledWorker; allowed-failures = 0 here, and
     worker-saturation = 1 so that a worker holds only the task it runs) and is split into
@@ -312,6 +313,7 @@ def _alive(pid: int) -> bool:
     return True
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scheduler, sig", [(None, signal.SIGKILL), ("local", signal.SIGKILL),
                                             (None, signal.SIGINT)],
                          ids=["pool-SIGKILL", "LocalCluster-SIGKILL", "pool-SIGINT"])

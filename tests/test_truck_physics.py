@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import KIP, PAPER_STATICS
+from support import KIP, PAPER_STATICS, coordinate_outputs
 from harness.fmu import FMUInstance
 from harness.master import run
 from reference.truck_reference import TruckReference
@@ -21,23 +21,6 @@ from reference.truck_reference import TruckReference
 MODELS = ["H20_44", "HS20_44"]
 NO_FRICTION = {"H20_44": {f"axle[{j}].frictionForce": 0.0 for j in (1, 2)},
                "HS20_44": {f"axle[{j}].frictionForce": 0.0 for j in (1, 2, 3)}}
-
-
-def coordinate_outputs(model: str) -> tuple[list[str], list[str]]:
-    """FMU outputs in the order of the reference's coordinates: (displacements, velocities)."""
-    if model == "H20_44":
-        q = ["body.z", "body.pitch", "body.roll"]
-        v = ["body.vz", "body.pitchRate", "body.rollRate"]
-        axles = 2
-    else:
-        q = ["tractor.z", "tractor.pitch", "tractor.roll", "trailer.pitch", "trailer.roll"]
-        v = ["tractor.vz", "tractor.pitchRate", "tractor.rollRate", "trailer.pitchRate",
-             "trailer.rollRate"]
-        axles = 3
-    for j in range(1, axles + 1):
-        q += [f"axle[{j}].z", f"axle[{j}].roll"]
-        v += [f"axle[{j}].vz", f"axle[{j}].rollRate"]
-    return q, v
 
 
 def step_bump(height, start, length=0.4572):

@@ -10,19 +10,17 @@ from __future__ import annotations
 
 import os
 import shutil
-import sys
 
 import pytest
 
-from conftest import ROOT, SANITIZE_BUILD
-
-sys.path.insert(0, str(ROOT / "tools"))
-import build_fmu  # noqa: E402
-import memcheck  # noqa: E402
+import build_fmu
+import memcheck
+from support import SANITIZE_BUILD
 
 CI_CYCLES = 60
 
 pytestmark = [
+    pytest.mark.slow,
     pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed"),
     pytest.mark.skipif(SANITIZE_BUILD or "asan" in os.environ.get("LD_PRELOAD", ""),
                        reason="valgrind does not run sanitizer builds"),

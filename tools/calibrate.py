@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-ROOT = Path(__file__).resolve().parent.parent
 from harness.common import build_fmu_module
 from harness.paper import build_tables, differences
 
+ROOT = Path(__file__).resolve().parent.parent
 build_fmu = build_fmu_module()
 
 # What is fitted, with physically sensible bounds (relative to the prior unless absolute).

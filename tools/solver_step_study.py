@@ -8,9 +8,6 @@ finest step. Usage: ``python tools/solver_step_study.py``.
 """
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 
 from harness.common import build_fmu_module

@@ -23,11 +23,11 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
 from harness.cases import run_case
 from harness.common import build_fmu_module
 from harness.sweep import Runner, _fmu_dir, expand, load_spec, normalize, run_sweep
 
+ROOT = Path(__file__).resolve().parent.parent
 build_fmu = build_fmu_module()
 
 
