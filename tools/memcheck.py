@@ -33,8 +33,9 @@ from fuzz_fmi import extract, fmu_paths, sanitizer_env  # noqa: E402
 DRIVER_SRC = HERE / "memcheck_driver.c"
 DRIVER = ROOT / "build" / "tools" / "memcheck_driver"
 # Parameters that make a life cycle cheaper with the same code paths (the driver keeps the
-# defaults on every 100th cycle: 10 of the script's 1,000, 3 of the LeakSanitizer test's 300). RoadProfile: the default harmonic road of 2048 samples costs
-# ~60 ms per initialization natively, ~3 s under valgrind; 256 samples cost 1/64 of that.
+# defaults on every 100th cycle: 10 of the script's 1,000, 3 of the LeakSanitizer test's 300). RoadProfile: a shorter
+# road (256 samples), from when the default road was harmonic and summed term by term (~3 s
+# per initialization under valgrind); now ~65 ms under valgrind (docs/reliability.md).
 CHEAPER = {"RoadProfile": ["length=32"]}
 VALGRIND = ["valgrind", "--tool=memcheck", "--leak-check=full", "--show-leak-kinds=definite,indirect",
             "--errors-for-leak-kinds=definite,indirect", "--track-origins=yes", "--num-callers=20"]
