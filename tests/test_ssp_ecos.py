@@ -118,3 +118,30 @@ def test_ecos_without_run_in_starts_off_the_road(fmus, tmp_path):
     _, rec = run_libcosim(path, {"truck": STATE_OUTPUTS[:1]})
     ref = rec["truck"][STATE_OUTPUTS[0]]
     assert np.max(np.abs(got[:, 0] - ref)) > 0.05 * np.max(np.abs(ref))
+
+
+def test_libcosim_reads_the_osp_model_descriptions(fmus, tmp_path):
+    """libcosim's OSP configurations read <modelName>_OspModelDescription.xml beside each FMU
+    (a malformed one stops it): the package's resources/ with an OspSystemStructure.xml of
+    truck and road builds an execution and steps."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    log_output_level(CosimLogLevel.ERROR)
+    path = write_ssp(psd_case(), tmp_path / "psd.ssp")
+    with zipfile.ZipFile(path) as z:
+        z.extractall(tmp_path / "x")
+    res = tmp_path / "x" / "resources"
+    assert {p.name for p in res.glob("*_OspModelDescription.xml")} == {
+        "H20_44_OspModelDescription.xml", "RoadProfile_OspModelDescription.xml"}
+    links = "".join(f'<VariableConnection><Variable simulator="truck" name="wheel[{i}].x"/>'
+                    f'<Variable simulator="road" name="wheel[{i}].x"/></VariableConnection>'
+                    for i in range(1, 5))
+    (res / "OspSystemStructure.xml").write_text(
+        '<?xml version="1.0" encoding="UTF-8"?>\n<OspSystemStructure '
+        'xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">'
+        "<StartTime>0.0</StartTime><BaseStepSize>0.005</BaseStepSize><Algorithm>fixedStep</Algorithm>"
+        '<Simulators><Simulator name="truck" source="H20_44.fmu"/>'
+        '<Simulator name="road" source="RoadProfile.fmu"/></Simulators>'
+        f"<Connections>{links}</Connections></OspSystemStructure>")
+    ex = CosimExecution.from_osp_config_file(str(res))
+    assert ex.simulate_until(int(0.05e9))
