@@ -157,12 +157,52 @@ def system_components(case: Case, bridge: dict | None = None) -> tuple[list, lis
     return [truck, road, br], links
 
 
+SLOTS = 20  # the road's and the bridge's wheel slots (their nWheels)
+
+
+def convoy_components(trucks, road: dict, bridge: dict | None) -> tuple[list, list]:
+    """(components, connections) of several trucks (harness.convoy.ConvoyTruck) on one road
+    FMU and, with ``bridge``, one bridge FMU: components ``truck1``, ``truck2``, ...; each
+    truck's wheels take consecutive wheel slots of the road and the bridge, as in
+    harness.convoy (the first truck wheel[1..n1], the next from n1 + 1)."""
+    from .convoy import slot_ranges
+    fmus = [fmu_path(c.truck) for c in trucks]
+    counts = [sum(1 for n in _variables(f) if n.endswith(".zRoad")) for f in fmus]
+    slots = slot_ranges(counts, SLOTS)
+    inputs = ("zRoad",) if bridge is None else ("zRoad", "zDeck")
+    components, links = [], []
+    for k, (c, f, n, sl) in enumerate(zip(trucks, fmus, counts, slots), start=1):
+        name, wheels = f"truck{k}", range(1, n + 1)
+        components.append(Component(name, f, [f"wheel[{i}].{q}" for q in ("x",) + inputs + TRUCK_RECORDED
+                                               for i in wheels],
+                                    {**c.params, "startPosition": c.start_position, "speed": c.speed}))
+        for i, s in zip(wheels, sl):
+            links += [(name, f"wheel[{i}].x", "road", f"wheel[{s}].x"),
+                      ("road", f"wheel[{s}].z", name, f"wheel[{i}].zRoad")]
+            if bridge is not None:
+                links += [(name, f"wheel[{i}].x", "bridge", f"wheel[{s}].x"),
+                          (name, f"wheel[{i}].tireForce", "bridge", f"wheel[{s}].force"),
+                          ("bridge", f"wheel[{s}].zDeck", name, f"wheel[{i}].zDeck")]
+    used = range(1, sum(counts) + 1)
+    components.append(Component("road", fmu_path("RoadProfile"),
+                                [f"wheel[{s}].{q}" for q in ("x", "z") for s in used], road))
+    if bridge is not None:
+        components.append(Component("bridge", fmu_path("Bridge"),
+                                    [f"wheel[{s}].{q}" for q in ("x", "force", "zDeck") for s in used]
+                                    + list(BRIDGE_RECORDED), bridge))
+    return components, links
+
+
 def system_description(case: Case, bridge: dict | None = None, name: str = "truckImpact") -> str:
     """The SystemStructure.ssd text of a case."""
     components, links = system_components(case, bridge)
+    return _ssd_text(components, links, f"{case.truck} at {case.speed:g} m/s on a {road_text(case.road)}",
+                     case.t_end, case.dt, name)
+
+
+def _ssd_text(components, links, description: str, t_end: float, dt: float, name: str = "truckImpact") -> str:
     root = ET.Element(_q("ssd:SystemStructureDescription"), {"version": "1.0", "name": name})
-    system = _el(root, "ssd:System", name=name,
-                 description=f"{case.truck} at {case.speed:g} m/s on a {road_text(case.road)}")
+    system = _el(root, "ssd:System", name=name, description=description)
     elements = _el(system, "ssd:Elements")
     for c in components:
         c.element(elements)
@@ -182,9 +222,9 @@ def system_description(case: Case, bridge: dict | None = None, name: str = "truc
         units_el = _el(root, "ssd:Units")
         for u in sorted(used):
             _el(_el(units_el, "ssc:Unit", name=u), "ssc:BaseUnit", **used[u])
-    exp = _el(root, "ssd:DefaultExperiment", startTime=0.0, stopTime=repr(case.t_end))
+    exp = _el(root, "ssd:DefaultExperiment", startTime=0.0, stopTime=repr(float(t_end)))
     ann = _el(_el(exp, "ssd:Annotations"), "ssc:Annotation", type="com.opensimulationplatform")
-    _el(_el(ann, "osp:Algorithm"), "osp:FixedStepAlgorithm", baseStepSize=repr(case.dt))
+    _el(_el(ann, "osp:Algorithm"), "osp:FixedStepAlgorithm", baseStepSize=repr(float(dt)))
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
@@ -242,20 +282,32 @@ def osp_model_description_name(fmu: Path) -> str:
 def write_ssp(case: Case, path: str | Path, bridge: dict | None = None) -> Path:
     """Write the .ssp of a case (validated first; written to a temporary name, then renamed)."""
     path = check_writable(path)
-    text = system_description(case, bridge)
+    return _write_package(path, system_description(case, bridge), system_components(case, bridge)[0])
+
+
+def write_convoy_ssp(trucks, road: dict, bridge: dict | None, t_end: float, dt: float,
+                     path: str | Path) -> Path:
+    """The .ssp of several trucks on one road and one bridge (:func:`convoy_components`): what
+    harness.convoy.convoy_run runs, for libcosim or Ecos."""
+    path = check_writable(path)
+    components, links = convoy_components(trucks, road, bridge)
+    what = ", ".join(f"{c.truck} at {c.speed:g} m/s from x = {c.start_position:g} m" for c in trucks)
+    return _write_package(path, _ssd_text(components, links, what, t_end, dt), components)
+
+
+def _write_package(path: Path, text: str, components) -> Path:
     errors = schema_errors(text)
     if errors:
         raise InputError("the SSD does not follow the SSP 1.0 schema: " + "; ".join(errors[:3]))
-    components, _ = system_components(case, bridge)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     os.close(fd)
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr(SSD_NAME, text)
-            for c in components:
-                z.write(c.fmu, f"resources/{c.fmu.name}")
-                z.writestr(f"resources/{osp_model_description_name(c.fmu)}", osp_model_description(c.fmu))
+            for fmu in dict.fromkeys(c.fmu for c in components):   # each FMU once
+                z.write(fmu, f"resources/{fmu.name}")
+                z.writestr(f"resources/{osp_model_description_name(fmu)}", osp_model_description(fmu))
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)

@@ -80,3 +80,28 @@ def test_more_wheels_than_slots_is_an_error(fmus):
     with pytest.raises(InputError, match="20 wheel slots"):
         convoy_run([ConvoyTruck("HS20_44", 10.0, -20.0 * k) for k in range(4)], {"kind": "flat"},
                    {}, 0.1)
+
+
+def test_libcosim_runs_two_trucks_on_one_bridge_like_the_convoy_loop(fmus, tmp_path):
+    """The same two trucks as one SSP (harness.ssp.write_convoy_ssp: truck1, truck2, road,
+    bridge, the slots as above), on an average road at 45 mph over 1.5 s: libcosim equals
+    the convoy loop in libcosim's order (Jacobi, inputs held) to 1e-9 of the peaks."""
+    from harness.ssp import run_libcosim, write_convoy_ssp
+    off1, _ = statics("HS20_44")
+    v = 45 * MPH
+    road = dict(road_case("H20_44", v, "average", seed=3).road_params)
+    trucks = [ConvoyTruck("HS20_44", v, 30.0), ConvoyTruck("H20_44", v, 30.0 + off1.min() - 3.0)]
+    bridge = {"startPosition": 35.0, "staticCorrection": True}
+    path = write_convoy_ssp(trucks, road, bridge, 1.5, 0.005, tmp_path / "convoy.ssp")
+    ref = convoy_run(trucks, road, bridge, 1.5, 0.005, order="jacobi")
+    names = ["axle[2].tireForce", "wheel[1].suspensionForce"]
+    _, rec = run_libcosim(path, {"truck1": names, "truck2": names,
+                                 "bridge": ["midspan.deflection", "midspan.moment"]})
+    for k, comp in enumerate(("truck1", "truck2")):
+        for n in names:
+            want = ref.trucks[k][n][1:]
+            assert np.max(np.abs(rec[comp][n] - want)) < 1e-9 * np.max(np.abs(want)), (comp, n)
+    for n in ("midspan.deflection", "midspan.moment"):
+        want = ref.bridge[n][1:]
+        assert np.max(np.abs(rec["bridge"][n] - want)) < 1e-9 * np.max(np.abs(want)), n
+    assert np.max(ref.bridge["midspan.deflection"]) > 0.002     # both trucks on the deck
