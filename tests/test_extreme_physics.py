@@ -212,12 +212,13 @@ def test_a_solver_step_outside_rk4_stability_is_refused_at_initialization(fmus, 
         run(model, lambda x: (np.zeros_like(x), np.zeros_like(x)), 10.0, 1.0, dt=0.01, params=params)
     limit = float(re.search(r"up to ([0-9.e-]+) s", str(err.value)).group(1))
     assert limit < params["solverStep"]
-    # the limit named is a step that works, and the same step doubled is refused
+    # the limit named is a step that works, and 1.02 times it is refused
     stable = {**params, "solverStep": 0.999 * limit}
-    res = run(model, lambda x: (np.zeros_like(x), np.zeros_like(x)), 10.0, 0.02, dt=0.01, params=stable)
+    dt = min(0.01, 2000 * limit)       # two steps of at most 2000 substeps
+    res = run(model, lambda x: (np.zeros_like(x), np.zeros_like(x)), 10.0, 2 * dt, dt=dt, params=stable)
     assert np.all(np.isfinite(res.data))
     with pytest.raises(FMUError, match="outside RK4's stability region"):
-        run(model, lambda x: (np.zeros_like(x), np.zeros_like(x)), 10.0, 0.02, dt=0.01,
+        run(model, lambda x: (np.zeros_like(x), np.zeros_like(x)), 10.0, 2 * dt, dt=dt,
             params={**params, "solverStep": 1.02 * limit})
 
 

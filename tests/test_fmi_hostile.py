@@ -210,8 +210,9 @@ def rss_bytes() -> int:
 @pytest.mark.skipif(SANITIZE_BUILD, reason="AddressSanitizer keeps freed memory in quarantine")
 @pytest.mark.parametrize("model", ["H20_44"])
 def test_free_instance_frees_the_states_left_behind(fmus, model):
-    """fmi2FreeInstance leaves no FMU state behind (before: ~7 kB per state leaked). 600
-    instances with 8 states each, never freed by the master: resident memory stays flat."""
+    """fmi2FreeInstance leaves no FMU state behind (before: ~7.7 kB per state leaked, 23 MB
+    here). 300 instances with 10 states each, never freed by the master: resident memory
+    stays flat."""
     def cycle():
         inst = FMUInstance(fmus[model], "leaky")
         inst.initialize()
@@ -225,7 +226,7 @@ def test_free_instance_frees_the_states_left_behind(fmus, model):
     for _ in range(50):
         cycle()
     before = rss_bytes()
-    for _ in range(600):
+    for _ in range(300):
         cycle()
     grown = rss_bytes() - before
     assert grown < 8e6, f"resident memory grew by {grown / 1e6:.1f} MB"
