@@ -145,3 +145,35 @@ def test_libcosim_reads_the_osp_model_descriptions(fmus, tmp_path):
         f"<Connections>{links}</Connections></OspSystemStructure>")
     ex = CosimExecution.from_osp_config_file(str(res))
     assert ex.simulate_until(int(0.05e9))
+
+
+def test_ecos_runs_two_trucks_on_one_bridge(fmus, tmp_path):
+    """The convoy package (harness.ssp.write_convoy_ssp: an HS20-44 and an H20-44 behind it,
+    road, bridge) in Ecos with the one parameter set and the trucks' run-in: both trucks'
+    state outputs and the deck's first modal coordinate equal libcosim's run (1e-12)."""
+    from harness.convoy import ConvoyTruck
+    from harness.ssp import write_convoy_ssp
+    c = road_case("H20_44", 45 * MPH, "average", 3)
+    run_in = {"runInLength": 10.0}
+    trucks = [ConvoyTruck("HS20_44", c.speed, 30.0, run_in), ConvoyTruck("H20_44", c.speed, 14.0, run_in)]
+    path = write_convoy_ssp(trucks, dict(c.road_params), {"startPosition": 35.0}, 1.5, c.dt,
+                            tmp_path / "convoy.ssp")
+    record = {"truck1": ["axle[2].suspensionForce", "tractor.z"], "truck2": ["axle[2].suspensionForce", "body.z"],
+              "bridge": ["mode[1].q"]}
+    sim = ecos().EcosSimulation(c.dt, ssp_path=str(path))
+    try:
+        sim.init(0.0, PARAMETER_SET)
+        got = {k: [] for k in record}
+        for _ in range(300):
+            sim.step()
+            for comp, names in record.items():
+                got[comp].append([sim.get_real(f"{comp}::{n}") for n in names])
+    finally:
+        sim.terminate()
+        sim.free()
+    _, rec = run_libcosim(path, record)
+    for comp, names in record.items():
+        for k, n in enumerate(names):
+            ref = rec[comp][n]
+            assert np.max(np.abs(np.array(got[comp])[:, k] - ref)) < 1e-12 * np.max(np.abs(ref)), (comp, n)
+    assert np.max(rec["bridge"]["mode[1].q"]) > 1e-3
