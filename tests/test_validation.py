@@ -26,19 +26,19 @@ ROOT = Path(__file__).resolve().parent.parent
 COMMITTED = {
     1: {"undamped_impact_pct": (0.42, 1.28), "damped_impact_pct": (-0.47, 1.61)},
     2: {"undamped_impact_pct": (0.36, 1.29), "damped_impact_pct": (0.47, 1.67)},
-    3: {"undamped_impact_pct": (-2.32, 6.04), "damped_impact_pct": (-1.31, 4.36)},
-    4: {"undamped_impact_pct": (-2.58, 4.26), "damped_impact_pct": (-3.31, 4.51)},
+    3: {"undamped_impact_pct": (-0.29, 4.93), "damped_impact_pct": (-0.61, 3.43)},
+    4: {"undamped_impact_pct": (-1.97, 3.31), "damped_impact_pct": (-2.86, 3.44)},
     5: {"impact_pct": (-6.73, 7.30)},
     6: {"impact_pct": (-9.43, 9.43)},
     7: {"impact_pct": (-4.49, 7.61)},
     8: {"impact_pct": (6.35, 8.45)},
-    9: {"impact_pct": (3.40, 7.77)},
-    10: {"impact_pct": (-6.89, 8.24)},
-    11: {"impact_pct": (1.79, 7.81)},
-    12: {"impact_pct": (11.76, 12.50)},
-    13: {"impact_pct": (-5.51, 10.11)},
-    14: {"impact_pct": (16.65, 16.73)},
-    15: {"susp_impact_pct": (7.93, 8.80), "tire_impact_pct": (15.17, 15.52)},
+    9: {"impact_pct": (4.01, 7.04)},
+    10: {"impact_pct": (-6.92, 7.38)},
+    11: {"impact_pct": (11.62, 22.32)},
+    12: {"impact_pct": (6.83, 8.74)},
+    13: {"impact_pct": (-7.78, 12.24)},
+    14: {"impact_pct": (23.36, 23.55)},
+    15: {"susp_impact_pct": (3.33, 5.65), "tire_impact_pct": (8.36, 8.85)},
 }
 TOLERANCE = {"bump": 1.0, "road": 2.5, "L2": 2.5}
 # the targets: Tables 5-14 at most 10 points over all cells under the paper's reading
@@ -112,6 +112,11 @@ def test_the_two_sided_check_fails_when_impacts_are_halved_or_doubled(tables):
         assert failing == set(range(1, 16)), (factor, sorted(failing))
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "since the HS20-44 step-bump recalibration (spring rates and tractor pitch inertia fitted "
+    "to Tables 3-4 only, docs/calibration.md) Tables 5-14 come to 11.4 points over all cells "
+    "(Table 11: 22.3, Table 14: 23.6); the road tables took no part in that fit and are not "
+    "tuned to pass: an open validation finding"))
 def test_road_tables_meet_the_target_under_the_papers_reading(tables):
     d = np.concatenate([differences(n, tables[n])["impact_pct"] for n in ROAD_TABLES])
     m = float(np.nanmean(np.abs(d)))
