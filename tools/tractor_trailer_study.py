@@ -60,38 +60,54 @@ def _tire_damping(per_tire: float) -> dict:
     return {f"axle[{j}].tireDamping": per_tire * n for j, n in PER_TIRE.items()}
 
 
+def _defaults() -> dict:
+    import tomllib
+    with open(ROOT / "fmu_src" / "HS20_44" / "parameters.toml", "rb") as f:
+        return {k: float(v["value"]) for k, v in tomllib.load(f).items()}
+
+
+#: The committed defaults: the variants are stated relative to them where they are levels
+#: (friction as a fraction of the static load, stick stiffness as a multiple of the leaf rate).
+D = _defaults()
+FF2, FF3 = D["axle[2].frictionForce"], D["axle[3].frictionForce"]
+K2 = D["axle[2].springStiffness"]
 LISTED_INERTIAS = {"tractor.pitchInertia": 2022.0, "tractor.rollInertia": 8544.0,
                    "trailer.pitchInertia": 33153.0, "trailer.rollInertia": 181216.0}
 
+
+def _pct(force, static):
+    return f"{100 * force / static:.0f} % of the static suspension load"
+
+
 VARIANTS = [
-    Variant("baseline", "defaults", {}, "parameters.toml as committed"),
-    # the drive axle's interleaf friction: calibrated on Tables 1-4 to 18.9 kN, 30 % of its
-    # 63.1 kN static suspension load per side; the calibration's prior was 10 %
+    Variant("baseline", "defaults", {}, "parameters.toml as committed (drive friction "
+            f"{_pct(FF2, DRIVE_STATIC)}, trailer {_pct(FF3, TRAILER_STATIC)})"),
+    # the drive axle's interleaf friction (calibrated on Tables 3-4)
     Variant("drive-friction-0", "drive friction level", {"axle[2].frictionForce": 0.0},
             "no interleaf friction (taper-leaf or air suspension): the lower bound"),
-    Variant("drive-friction-prior", "drive friction level", {"axle[2].frictionForce": 6313.2},
+    Variant("drive-friction-10pct", "drive friction level", {"axle[2].frictionForce": 6313.2},
             "the calibration's prior, 10 % of the static suspension load"),
-    Variant("drive-friction-x1.5", "drive friction level", {"axle[2].frictionForce": 28325.0},
-            "1.5 x calibrated, 45 % of the static load: a dry multi-leaf spring, upper bound"),
-    Variant("drive-stick-1x", "drive stick stiffness", {"axle[2].frictionStiffness": 1903172.0},
-            "stick stiffness = leaf rate (calibrated 3.0 x): a soft pre-slide"),
-    Variant("drive-stick-10x", "drive stick stiffness", {"axle[2].frictionStiffness": 19031720.0},
-            "10 x leaf rate, the calibration's prior: a stiff pre-slide"),
+    Variant("drive-friction-x1.5", "drive friction level", {"axle[2].frictionForce": 1.5 * FF2},
+            f"1.5 x calibrated ({_pct(1.5 * FF2, DRIVE_STATIC)}): a dry multi-leaf spring"),
+    Variant("drive-stick-1x", "drive stick stiffness", {"axle[2].frictionStiffness": K2},
+            f"stick stiffness = leaf rate (calibrated {D['axle[2].frictionStiffness'] / K2:.1f} x)"),
+    Variant("drive-stick-20x", "drive stick stiffness", {"axle[2].frictionStiffness": 20 * K2},
+            "20 x leaf rate: a stiff pre-slide (the calibration's bounds: 2-30 x)"),
     # tires: the paper neglects their damping
     Variant("tire-damping-2k", "tire damping", _tire_damping(2 * KN),
             "2 kN s/m per tire (duals: 4 kN s/m per wheel line); truck tires: a few kN s/m"),
     Variant("tire-damping-5k", "tire damping", _tire_damping(5 * KN),
             "5 kN s/m per tire (duals: 10 kN s/m per wheel line): the upper end"),
     # the coupling's geometry: fifth wheel 0.354 m ahead of the drive axle in the literature set
-    Variant("fifth-wheel-over-drive", "fifth wheel", {"fifthWheel.x": -2.569},
+    Variant("fifth-wheel-over-drive", "fifth wheel", {"fifthWheel.x": D["axle[2].x"]},
             "kingpin straight over the drive axle"),
-    Variant("fifth-wheel-0.6m-ahead", "fifth wheel", {"fifthWheel.x": -1.969},
+    Variant("fifth-wheel-0.6m-ahead", "fifth wheel", {"fifthWheel.x": D["axle[2].x"] + 0.6},
             "kingpin 0.6 m ahead of the drive axle (a forward fifth-wheel setting)"),
     # inertias
     Variant("tractor-pitch-2022", "tractor pitch inertia", {"tractor.pitchInertia": 2022.0},
             "the value the source lists as the tractor's pitch (radius of gyration 0.88 m)"),
     Variant("tractor-pitch-12000", "tractor pitch inertia", {"tractor.pitchInertia": 12000.0},
-            "radius of gyration 2.14 m (literature 1.81 m): engine ahead, frame behind"),
+            "radius of gyration 2.14 m: engine ahead, frame behind"),
     Variant("trailer-pitch-120k", "trailer pitch inertia", {"trailer.pitchInertia": 120000.0},
             "radius of gyration 2.14 m (literature 2.63 m)"),
     Variant("trailer-pitch-260k", "trailer pitch inertia", {"trailer.pitchInertia": 260000.0},
@@ -100,8 +116,8 @@ VARIANTS = [
             "the value the source lists as the trailer's pitch (radius of gyration 1.13 m)"),
     Variant("inertias-as-listed", "body inertias", LISTED_INERTIAS,
             "pitch and roll of both bodies as the source lists them (parameters.toml swaps them)"),
-    Variant("roll-inertias-x2", "roll inertias", {"tractor.rollInertia": 4044.0,
-                                                  "trailer.rollInertia": 66306.0},
+    Variant("roll-inertias-x2", "roll inertias", {"tractor.rollInertia": 2 * D["tractor.rollInertia"],
+                                                  "trailer.rollInertia": 2 * D["trailer.rollInertia"]},
             "both bodies' roll inertias doubled (a high, wide load)"),
     Variant("spring-track-0.4", "track widths", {f"axle[{j}].springTrack": 0.4 for j in (1, 2, 3)},
             "springs 0.8 m apart instead of 1.0 m (assumed)"),
@@ -111,28 +127,26 @@ VARIANTS = [
     Variant("road-coherence-0.9", "road: left/right coherence", {},
             "measured roads: tracks nearly coherent at long wavelengths", {"coherence": 0.9}),
     # the trailer axle's own friction, and both rear axles together
-    Variant("trailer-friction-prior", "trailer friction level", {"axle[3].frictionForce": 6482.3},
+    Variant("trailer-friction-10pct", "trailer friction level", {"axle[3].frictionForce": 6482.3},
             "the calibration's prior for the trailer axle, 10 % of its static load"),
-    Variant("both-friction-prior", "friction, both rear axles",
+    Variant("trailer-friction-as-drive", "trailer friction level",
+            {"axle[3].frictionForce": FF2 * TRAILER_STATIC / DRIVE_STATIC},
+            f"the drive axle's fraction of the static load ({_pct(FF2, DRIVE_STATIC)})"),
+    Variant("both-friction-10pct", "friction, both rear axles",
             {"axle[2].frictionForce": 6313.2, "axle[3].frictionForce": 6482.3},
             "both rear axles at the prior, 10 % of their static loads"),
     Variant("both-friction-0", "friction, both rear axles",
             {"axle[2].frictionForce": 0.0, "axle[3].frictionForce": 0.0},
             "no interleaf friction on either rear axle (a linear truck between wheel lifts)"),
-    # the plausible single-factor values that raised the share most, together (the swapped
-    # inertias and the unequal friction fractions left out: see the discussion)
-    Variant("combined-drive-stiff", "combination",
-            {"axle[2].frictionForce": 28325.0, "axle[2].frictionStiffness": 1903172.0,
-             "tractor.pitchInertia": 12000.0, "trailer.pitchInertia": 260000.0},
-            "drive-friction-x1.5 + drive-stick-1x + tractor-pitch-12000 + trailer-pitch-260k"),
-    Variant("combined-drive-free", "combination",
-            {"axle[2].frictionForce": 0.0, "tractor.pitchInertia": 12000.0,
-             "trailer.pitchInertia": 260000.0},
-            "drive-friction-0 + tractor-pitch-12000 + trailer-pitch-260k"),
+    # plausible single-factor values that raised the share, together
+    Variant("combined", "combination",
+            {"axle[2].frictionForce": 1.5 * FF2, "axle[2].frictionStiffness": 20 * K2,
+             "tractor.pitchInertia": 12000.0, "trailer.pitchInertia": 120000.0},
+            "drive-friction-x1.5 + drive-stick-20x + tractor-pitch-12000 + trailer-pitch-120k"),
 ]
 BY_NAME = {v.name: v for v in VARIANTS}
 #: Variants whose stick fractions the diagnostic reports.
-DIAGNOSED = ("baseline", "both-friction-0", "trailer-friction-prior")
+DIAGNOSED = ("baseline", "both-friction-0", "trailer-friction-as-drive")
 DIAGNOSTIC_CELLS = ((25.0, "good"), (55.0, "average"))
 
 
@@ -225,7 +239,7 @@ def diagnose(variant: Variant, seeds: int = 3) -> list[dict]:
             vals = []
             for w, axle in ((3, 2), (5, 3)):
                 name = f"axle[{axle}].frictionForce"
-                slip = variant.params.get(name, _default(name))
+                slip = variant.params.get(name, D[name])
                 f = np.asarray(h[f"wheel[{w}].frictionForce"])
                 vals.append(float(np.mean(np.abs(f) < 0.999 * slip)) if slip > 0 else 0.0)
                 d = np.asarray(h[f"wheel[{w}].tireForce"]) - h.static[f"wheel[{w}].tireForce"]
@@ -237,12 +251,6 @@ def diagnose(variant: Variant, seeds: int = 3) -> list[dict]:
         rows.append({"mph": mph, "road": road, "drive_stick": a[0], "drive_low": a[1],
                      "trailer_stick": a[2], "trailer_low": a[3]})
     return rows
-
-
-def _default(name: str) -> float:
-    import tomllib
-    with open(ROOT / "fmu_src" / "HS20_44" / "parameters.toml", "rb") as f:
-        return float(tomllib.load(f)[name]["value"])
 
 
 def markdown_table(rows: list[tuple[Variant, dict]], paper: dict) -> str:
@@ -286,61 +294,49 @@ def discussion(res: dict) -> str:
     paper = res["paper"]
     return f"""## What flips it and what does not
 
-- **No single plausible value brings the model near the paper's 96 %.** The largest moves come
-  from the rear axles' friction and from the body inertias as the source lists them; tire
-  damping, the fifth-wheel position, the roll inertias, the spring track and the road's
-  left/right coherence each leave the share within two cells of the baseline's
-  {s('baseline')}.
-- **Tire damping** lowers both axles' impacts by about the same amount (5 kN s/m per tire:
-  tractor {m('tire-damping-5k')} %, trailer {m('tire-damping-5k', 'trailer_mean')} %, against
-  {m('baseline')} and {m('baseline', 'trailer_mean')} %) and does not change the order
-  ({s('tire-damping-5k')}); it worsens the bump tables, calibrated without it
-  ({m('tire-damping-2k', 'mad_bump')} and {m('tire-damping-5k', 'mad_bump')} against
+- **No physically plausible value, alone or combined, brings the model near the paper's 96 %.**
+  The baseline has {s('baseline')}. Tire damping ({s('tire-damping-2k')}, {s('tire-damping-5k')}),
+  the fifth-wheel position ({s('fifth-wheel-over-drive')}, {s('fifth-wheel-0.6m-ahead')}), the
+  tractor's pitch inertia ({s('tractor-pitch-2022')}, {s('tractor-pitch-12000')}), the roll
+  inertias ({s('roll-inertias-x2')}), the spring track ({s('spring-track-0.4')}) and the road's
+  left/right coherence ({s('road-coherence-0.5')}, {s('road-coherence-0.9')}) move it by at
+  most a few cells. The drive axle's friction level (0: {s('drive-friction-0')}; 10 %:
+  {s('drive-friction-10pct')}; 1.5 x: {s('drive-friction-x1.5')}) and stick stiffness (1 x:
+  {s('drive-stick-1x')}; 20 x: {s('drive-stick-20x')}) move it more, and non-monotonically: a
+  slipping leaf dissipates, a locked one does not, so the drive's impact is least at an
+  intermediate level (tractor mean {m('drive-friction-0')} % without friction,
+  {m('drive-friction-10pct')} % at 10 %, {m('baseline')} % calibrated,
+  {m('drive-friction-x1.5')} % at 1.5 x). The plausible values that each raised the share,
+  together, give {s('combined')}, by raising the tractor's impacts above the paper's (mean
+  {m('combined')} %, paper {paper['tractor_mean']:.1f} %), not by lowering the trailer's
+  ({m('combined', 'trailer_mean')} %, paper {paper['trailer_mean']:.1f} %).
+- **Tire damping** lowers both axles' impacts (5 kN s/m per tire: tractor
+  {m('tire-damping-5k')} %, trailer {m('tire-damping-5k', 'trailer_mean')} %, against
+  {m('baseline')} and {m('baseline', 'trailer_mean')} %) without changing the order, and
+  worsens the bump tables, calibrated without it ({m('tire-damping-5k', 'mad_bump')} against
   {m('baseline', 'mad_bump')} points).
-- **The fifth wheel** (over the drive axle: {s('fifth-wheel-over-drive')}; 0.6 m ahead:
-  {s('fifth-wheel-0.6m-ahead')}) does not change the order; it shifts the static load split
-  away from the paper's statics (Tables 3-4 difference
-  {m('fifth-wheel-over-drive', 'mad_bump')} points over the drive axle). The kingpin sits
-  0.354 m ahead of the drive axle, so 92 % of the kingpin load goes into the drive axle, and
-  92 % of the drive axle's sprung load is trailer: wherever the fifth wheel sits within
-  plausible settings, the drive axle is in effect the trailer's front axle.
-- **The tractor's pitch inertia** moves the share by a few cells (2022: {s('tractor-pitch-2022')},
-  12000: {s('tractor-pitch-12000')}); the light tractor body (2.6 t) adds little of its own.
-- **Drive-axle friction** acts non-monotonically: the tractor's mean impact is
-  {m('drive-friction-0')} % without friction, {m('drive-friction-prior')} % at the 10 % prior,
-  {m('baseline')} % at the calibrated 30 % and {m('drive-friction-x1.5')} % at 45 %; a softer
-  stick raises it ({m('drive-stick-1x')} %, {s('drive-stick-1x')}), a stiffer one lowers it
-  ({m('drive-stick-10x')} %). A slipping leaf dissipates, a locked one does not, so the
-  impact is least at an intermediate level. At best ({s('drive-friction-0')} cells) the two
-  axles tie on average.
-- **Unequal friction fractions flip it**: the trailer axle at its 10 % prior while the drive
-  keeps 30 % gives {s('trailer-friction-prior')} cells (trailer mean
-  {m('trailer-friction-prior', 'trailer_mean')} %), but with both rear axles at the same 10 %
-  ({s('both-friction-prior')}) or both at zero ({s('both-friction-0')}) the trailer leads again.
-  The step-bump calibration gives both rear axles the same 30 % of their static loads, and
-  nothing physical (the same kind of leaf spring under the same load) says that the trailer's
-  leaves slip at a third of the drive's; so this is a finding, not a default.
+- **The fifth wheel** barely matters for the order but moves the static load split away from
+  the paper's statics (Tables 3-4: {m('fifth-wheel-over-drive', 'mad_bump')} points over the
+  drive axle). The kingpin sits 0.354 m ahead of the drive axle, so 92 % of the kingpin load
+  goes into the drive axle and 92 % of the drive axle's sprung load is trailer: within
+  plausible settings the drive axle is in effect the trailer's front axle.
+- **The trailer axle's friction** is the strongest lever. The step-bump fit now gives it
+  {100 * FF3 / TRAILER_STATIC:.1f} % of its static load (the drive {100 * FF2 / DRIVE_STATIC:.0f} %),
+  so the trailer's leaves slip almost all the time. At 10 % the share becomes
+  {s('trailer-friction-10pct')} (trailer mean {m('trailer-friction-10pct', 'trailer_mean')} %);
+  at the drive's fraction {s('trailer-friction-as-drive')}; with both rear axles at 10 %
+  {s('both-friction-10pct')}, both at zero {s('both-friction-0')}. So equal friction fractions on
+  the two rear axles never flip it; a trailer friction near 10 % with the drive near 27 % does,
+  and nothing physical (the same kind of leaf spring under the same load) asks for that, while
+  the Tables 3-4 fit set the trailer's low. A finding, not a default.
 - **The body inertias as the source lists them** (tractor pitch 2022, trailer pitch 33153, the
-  larger values as roll) give {s('inertias-as-listed')} cells, the trailer's 33153 alone
-  {s('trailer-pitch-33153')}: a small trailer pitch inertia raises the tractor's impacts
-  (mean {m('trailer-pitch-33153')} %) and leaves the trailer's alone. `parameters.toml` swaps
-  the listed values for a physical reason (both bodies are longer than wide: a 26 t trailer
-  with radii of gyration of 1.13 m in pitch and 2.63 m in roll is not a trailer), and the bump
-  Tables 3-4 get worse with the listed values ({m('inertias-as-listed', 'mad_bump')} against
+  larger values as roll) give {s('inertias-as-listed')}, the trailer's 33153 alone
+  {s('trailer-pitch-33153')} (trailer mean {m('trailer-pitch-33153', 'trailer_mean')} %).
+  `parameters.toml` swaps them for a physical reason (both bodies are longer than wide: a 26 t
+  trailer with radii of gyration of 1.13 m in pitch and 2.63 m in roll is not a trailer), and
+  Tables 3-4 get worse with them ({m('inertias-as-listed', 'mad_bump')} against
   {m('baseline', 'mad_bump')} points). If the paper's program used them as listed, that would
   explain part of conclusion 4; the paper does not say, so the default stays.
-- **Combining** the plausible values that each raised the share (more, softer-sticking drive
-  friction, larger pitch inertias) reaches {s('combined-drive-stiff')} by raising the tractor's
-  impacts (mean {m('combined-drive-stiff')} %, paper {paper['tractor_mean']:.1f} %), not by
-  lowering the trailer's ({m('combined-drive-stiff', 'trailer_mean')} %, paper
-  {paper['trailer_mean']:.1f} %), and worsens the bump tables
-  ({m('combined-drive-stiff', 'mad_bump')} points).
-
-So: no physically plausible value of the factors studied, alone or combined, brings the
-share near the paper's 96 %. The highest are {s('trailer-friction-prior')} and
-{s('inertias-as-listed')} (unequal friction fractions; the inertias as listed: both without a
-physical case) and {s('combined-drive-stiff')} (the plausible combination, through tractor
-impacts above the paper's).
 
 ## Mechanism
 
@@ -348,37 +344,33 @@ The gap is on the trailer side. The model's tractor tire impacts are near the pa
 {m('baseline')} % against {paper['tractor_mean']:.1f} %; Table 13 mean abs diff
 {m('baseline', 'mad13')} points), its trailer ones far above them (mean
 {m('baseline', 'trailer_mean')} % against {paper['trailer_mean']:.1f} %; Table 14
-{m('baseline', 'mad14')} points). The paper's trailer axle runs 17 points below its drive
-axle on average; in the model two things set the order, and a third does not:
+{m('baseline', 'mad14')} points). The paper's trailer axle runs 17 points below its drive axle
+on average. In the model:
 
-1. **Both rear axles carry the same body.** The trailer (26 t) rests on the kingpin, almost
-   over the drive axle, and on the trailer axle, nearly half on each; the static tire forces
-   per wheel line are equal to 0.1 %, the tire rates are equal and the spring rates within
-   4 %. The trailer's
-   pitch and bounce modes (1.9 and 2.2 Hz without friction, in the linear reference model of
-   `tests/reference`) load both axles. Even the linear truck (no friction,
-   {s('both-friction-0')}) has the trailer ahead, and most of the trailer axle's dynamic tire
-   force is body motion (below 5 Hz in the diagnostic below), more than the drive axle's,
-   whose heavier unsprung mass (816 against 653 kg per side) carries more wheel-hop content
-   but a smaller body share. The trailer's impacts hardly respond to the inertias or the
-   geometry (44-49 % in every such row); they respond to the trailer suspension itself.
-2. **Friction lock-up.** At the calibrated 30 % of the static load both rear suspensions stick
-   most of the time on the paper's averaged (smoother) roads (diagnostic below): the
-   suspension is then the leaf in parallel with a stick stiffness three times as stiff, four
-   times the leaf rate, with a damper sized for the leaf (half the damping ratio). Locked,
-   the two rear axles behave alike, and which one gets the larger peaks is decided by when
-   each slips, i.e. by the two friction levels against each other; that is why the trailer's
-   friction alone moves the share from {s('baseline')} to {s('trailer-friction-prior')} (its
-   suspension then slips a third of the time at 55 mph on the average road and dissipates).
-3. **Roll is not it.** The point joint passes no roll moment, so the trailer's roll rests on
-   the trailer axle's springs alone (a 0.8 Hz mode in the reference model) and loads its two
-   wheel lines unequally; but making the road's two tracks nearly coherent (coherence 0.9, far
-   less roll input) leaves the share at {s('road-coherence-0.9')}.
+1. **Both rear axles carry the same body.** The trailer (26 t) rests on the kingpin, almost over
+   the drive axle, and on the trailer axle, nearly half on each; the static tire forces per
+   wheel line are equal to 0.1 % and the tire rates are equal. The trailer's pitch and bounce
+   modes load both axles. Even the linear truck (no friction, {s('both-friction-0')}) has the
+   trailer ahead: most of the trailer axle's dynamic tire force is body motion (below 5 Hz in
+   the diagnostic below), more than the drive axle's, whose heavier unsprung mass (816 against
+   653 kg per side) carries more wheel-hop content. The light tractor body (2.6 t) adds little.
+2. **Friction sets who gets the peaks.** A leaf that sticks is the leaf in parallel with a stick
+   stiffness several times as stiff, damped only by a damper sized for the leaf; a leaf that
+   slips dissipates. At the calibrated levels the drive's leaves stick most of the time and the
+   trailer's seldom (diagnostic below), and the trailer's impacts are then near their
+   frictionless value ({m('both-friction-0', 'trailer_mean')} %). A trailer friction of 10-27 %
+   of the load brings them down ({m('trailer-friction-10pct', 'trailer_mean')} % at 10 %,
+   {m('trailer-friction-as-drive', 'trailer_mean')} % at the drive's fraction), which is why the
+   share swings with the ratio of the two friction levels more than with anything else.
+3. **Roll is not it.** The point joint passes no roll moment, so the trailer's roll rests on the
+   trailer axle's springs alone and loads its two wheel lines unequally; but nearly coherent
+   road tracks (coherence 0.9, far less roll input) leave the share at
+   {s('road-coherence-0.9')}.
 
-What the paper's trailer axle seems to have and the model's has not is more dissipation, or
-less lock-up, at the trailer axle than at the drive axle. The paper does not print its friction
-levels or inertias; the model's come from the step-bump calibration and the literature set, and
-none of the plausible alternatives studied supplies that difference.
+What the paper's trailer axle seems to have and the model's has not is more dissipation at
+the trailer axle than at the drive axle. The paper does not print its friction levels or
+inertias; the model's come from the step-bump calibration and the literature set, and none of
+the plausible alternatives studied supplies that difference.
 """
 
 
