@@ -50,6 +50,14 @@ SETTINGS = {
 }
 
 ROAD_CLASSES = ("very_good", "good", "average", "poor")
+
+
+def describe_setting(name: str) -> str:
+    """An integration setting in words, e.g. 'dt = 5 ms, RK4 solverStep = 5 ms'."""
+    s = SETTINGS[name]
+    return f"dt = {s['dt'] * 1e3:g} ms, RK4 solverStep = {s['solverStep'] * 1e3:g} ms"
+
+
 AVERAGES = ("none", "profile", "response")
 PAPER_REALIZATIONS = 5      # "the average ... from five simulations" (paper, Figs. 14-17)
 
@@ -232,4 +240,4 @@ def speed_mph(case: Case) -> float:
 
 __all__ = ["Case", "CaseResult", "make_case", "bump_case", "road_case", "run_case", "SETTINGS",
            "MPH", "FT", "INCH", "KIP", "ROAD_CLASSES", "QUANTITIES", "AVERAGES",
-           "PAPER_REALIZATIONS", "realization_cases", "reduce_forces", "mean_history"]
+           "PAPER_REALIZATIONS", "realization_cases", "reduce_forces", "mean_history", "describe_setting"]

@@ -21,7 +21,8 @@ import numpy as np
 
 from . import ROOT, TRUCKS
 from .cases import (AVERAGES, FT, KIP, MPH, PAPER_REALIZATIONS, QUANTITIES, ROAD_CLASSES,
-                    SETTINGS, bump_case, make_case, road_case, run_case, wheel_offsets)
+                    SETTINGS, bump_case, describe_setting, make_case, road_case, run_case,
+                    wheel_offsets)
 from .paper import PAPER_AVERAGE
 from roadgen import ProfileError
 
@@ -152,7 +153,7 @@ def cmd_table(a) -> int:
             if r != a.average:
                 others[r] = build_tables([a.number], a.setting, a.seeds, a.workers, progress=None,
                                          average=r, realizations=a.realizations)[a.number]
-    print(f"setting: {a.setting} ({SETTINGS[a.setting]}), seeds per road case: {a.seeds}, "
+    print(f"setting: {a.setting} ({describe_setting(a.setting)}), seeds per road case: {a.seeds}, "
           f"road averaging: {a.average}" + (f" of {a.realizations}" if a.average != "none" else ""))
     print(format_table(a.number, tables[a.number], fmt, others))
     return 0

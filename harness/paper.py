@@ -209,6 +209,11 @@ def differences(n: int, rows: list[Row]) -> dict[str, np.ndarray]:
             for c in impact_columns(spec)}
 
 
+COLUMN_WORDS = {"undamped_impact_pct": "impact, undamped (%)", "damped_impact_pct": "impact, damped (%)",
+                "impact_pct": "impact (%)", "susp_impact_pct": "suspension impact (%)",
+                "tire_impact_pct": "tire impact (%)"}
+
+
 def format_table(n: int, rows: list[Row], fmt: str = "text", others: dict | None = None) -> str:
     """Table n as text, markdown or CSV: ours beside the paper's, the difference, the spread;
     ``others``: {label: rows of the same table} shown as extra columns (e.g. other readings
@@ -217,10 +222,15 @@ def format_table(n: int, rows: list[Row], fmt: str = "text", others: dict | None
     keys = list(rows[0].key) if rows else []
     cols = impact_columns(spec)
     others = others or {}
-    header = keys + [h for c in cols for h in (f"{c} (ours)", f"{c} (paper)", "diff")]
+    # CSV: the machine names of the columns; text and markdown: words
+    word = (lambda c: c) if fmt == "csv" else (lambda c: COLUMN_WORDS[c])
+    key_word = (lambda k: k) if fmt == "csv" else (lambda k: {"speed_mph": "speed (mph)",
+                                                              "L2_ft": "L2 (ft)"}.get(k, k))
+    header = [key_word(k) for k in keys]
+    header += [h for c in cols for h in (f"{word(c)} ours", f"{word(c)} paper", "diff")]
     if spec.kind in ("road", "L2"):
-        header += [f"{c} std" for c in cols]
-        header += [f"{c} ({label})" for label in others for c in cols]
+        header += [f"{word(c)} std" for c in cols]
+        header += [f"{word(c)} {label}" for label in others for c in cols]
     lines = []
     for i, r in enumerate(rows):
         vals = [str(r.key[k]) if not isinstance(r.key[k], float) else f"{r.key[k]:g}" for k in keys]

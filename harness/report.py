@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .batch import run_cases
-from .cases import KIP, MPH, PAPER_REALIZATIONS, ROAD_CLASSES, SETTINGS, bump_case, road_case
+from .cases import KIP, MPH, PAPER_REALIZATIONS, ROAD_CLASSES, bump_case, describe_setting, road_case
 from .paper import (PAPER_AVERAGE, READINGS, TABLES, build_tables, differences, format_table,
                     impact_columns)
 
@@ -142,7 +142,7 @@ def sensitivity_study(setting, seeds, workers, scales=(0.5, 0.2)) -> dict:
 def setting_shift_markdown(tables: dict, other: dict, setting: str, other_setting: str) -> list[str]:
     md = [f"## How the `{other_setting}` setting moves the tables", "",
           f"The tables above use `{setting}`; the same cases with `{other_setting}` "
-          f"({SETTINGS[other_setting]}):", "",
+          f"({describe_setting(other_setting)}):", "",
           f"| table | column | mean abs diff from the paper, {setting} | {other_setting} | "
           f"mean shift ({other_setting} - {setting}) | largest shift |", "|---|---|---|---|---|---|"]
     for n in sorted(tables):
@@ -194,8 +194,8 @@ def write_report(out: Path, setting: str = "paper", seeds: int = 5, workers=None
     md = ["# The paper's studies recomputed",
           "",
           f"Wang, Shahawy & Huang (1993), Tables 1-15, with the H20-44 / HS20-44 and road FMUs of this "
-          f"project. Integration setting `{setting}`: {SETTINGS[setting]} (communication step dt, truck "
-          f"RK4 step solverStep). Road tables under the reading `{average}` of the paper's five "
+          f"project. Integration setting `{setting}`: {describe_setting(setting)} (communication step, "
+          f"truck RK4 step). Road tables under the reading `{average}` of the paper's five "
           f"simulations (docs/paper-readings.md): value = mean of {seeds} realizations of the table "
           f"value (seeds 1-{seeds}), spread over {n_band}; "
           "impact = (max / static - 1) x 100 % per axle, larger wheel line. Step-bump runs end 1 s "

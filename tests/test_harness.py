@@ -178,7 +178,7 @@ def test_paper_command_writes_the_report_with_tables_validation_and_figures(fmus
     text = (out / "report.md").read_text()
     assert "## Validation: Tables 5-15" in text and "### The paper's conclusions" in text
     assert "three readings side by side" in text and "What the paper's road classes are worth" in text
-    assert "impact_pct (response)" in text and "impact_pct (none)" in text
+    assert "impact (%) response" in text and "impact (%) none" in text
     for n in range(1, 16):
         assert f"**Table {n}:" in text
         assert (out / f"table{n:02d}.csv").exists()
