@@ -33,7 +33,7 @@ SMALL = {"name": "small", "trucks": ["H20_44", "HS20_44"],
          "scatter": {"axle[2].springStiffness": {"dist": "uniform", "rel": 0.1}}, "samples": 1}
 # ~200 runs for the kill tests (a couple of seconds on 2 workers)
 KILL = {"name": "kill", "trucks": ["HS20_44"], "roads": [{"kind": "psd", "classes": ["good", "poor"]}],
-        "seeds": "1-25", "speeds_mph": [45, 60, 75, 90], "length": 40.0}
+        "seeds": "1-25", "speeds_mph": [45, 60, 75, 90], "length": 200.0}
 
 
 def results(path) -> dict:
@@ -324,8 +324,9 @@ def test_the_client_killed_mid_sweep_then_rerun_stores_every_run_once(fmus, tmp_
         pytest.importorskip("distributed")
     spec = _write_spec(tmp_path / "kill.toml", KILL)
     path = tmp_path / "store.db"
+    # the Python loop, and runs long enough that the interrupt finds the sweep still running
     cmd = [sys.executable, "-m", "harness.cli", "sweep", str(spec), "--out", str(path), "--workers", "2",
-           "--chunk", "4", "--no-progress"] + (["--scheduler", scheduler] if scheduler else [])
+           "--chunk", "4", "--no-progress", "--engine", "python"] + (["--scheduler", scheduler] if scheduler else [])
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     try:
