@@ -106,7 +106,10 @@ def test_random_heights_every_step_then_flat(fmus, model):
     start = 1.0 - offsets(fmus, model).min()
     road = cell_road(0.1, 0.1, 40.0 + start, seed=11)
     dt = 0.005
-    res = run(model, road, 20.0, 8.0, dt=dt, outputs=names, params={"startPosition": start})
+    # 40 m of cells, then 16 s of flat road: the fitted HS20-44's trailer axle has little
+    # friction (1.6 % of its load, docs/calibration.md), so its body modes keep only the 10 %
+    # axle-critical dampers and it rings for seconds while its wheels still lift
+    res = run(model, road, 20.0, 18.0, dt=dt, outputs=names, params={"startPosition": start})
     ke, tire = check_sensible(model, res, nw)
     static = np.array([res.static[f"wheel[{i}].tireForce"] for i in range(1, nw + 1)])
     assert (tire == 0.0).any()                 # the road throws wheels off
@@ -137,7 +140,9 @@ def test_half_metre_step_up(fmus, model):
     def step(x):
         return np.where(x >= 5.0, 0.5, 0.0), np.zeros_like(x)
     dt = 0.002
-    res = run(model, step, 10.0, 25.0, dt=dt, outputs=names)
+    # 45 s: the fitted HS20-44 bounces with its trailer wheels lifting for about 30 s (a wheel
+    # that lifts returns little of the energy to the lightly damped body modes), then settles
+    res = run(model, step, 10.0, 45.0, dt=dt, outputs=names)
     ke, tire = check_sensible(model, res, nw)
     static = np.array([res.static[f"wheel[{i}].tireForce"] for i in range(1, nw + 1)])
     per_s = ke[1:].reshape(-1, int(round(1 / dt))).max(axis=1)   # peak of each second

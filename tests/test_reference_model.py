@@ -119,12 +119,14 @@ def test_matrices_and_frequencies(truck):
         print(f"  {f:7.3f} Hz  {label}")
     n_body = ref.n_coords - 2 * ref.n_axles
     body, axle = freqs[:n_body], freqs[n_body:]
-    # numerics.md item 1: ~0.8 Hz trailer roll, 2-3.5 Hz body modes, 7-17 Hz axle hop and roll
-    assert 0.7 < body.min() and body.max() < 3.6
-    assert 6.0 < axle.min() and axle.max() < 18.0
+    # numerics.md item 1 (literature springs): ~0.8 Hz trailer roll, 2-3.5 Hz body modes, 7-17 Hz
+    # axle hop and roll; with the HS20-44 spring rates fitted to Tables 3-4 (1.3-1.5 x the
+    # literature's, docs/calibration.md) trailer roll 0.94 Hz, tractor roll 3.9 Hz, axle 3 roll 18.4 Hz
+    assert 0.7 < body.min() and body.max() < 4.0
+    assert 6.0 < axle.min() and axle.max() < 19.0
     assert all(label.startswith("axle") for label in labels[n_body:])
     if truck == "HS20_44":
-        assert labels[0].startswith("trailer roll") and 0.7 < freqs[0] < 0.9
+        assert labels[0].startswith("trailer roll") and 0.7 < freqs[0] < 1.0
 
 
 def test_wheel_offsets():
