@@ -2,7 +2,7 @@
 
     truck-impact run --truck HS20_44 --road psd --road-class good --seed 1 --mph 55 [--average ...]
     truck-impact table 4 [--markdown | --csv] [--seeds 5] [--setting paper|converged]
-    truck-impact table 13 --readings      # the three readings of the road averaging side by side
+    truck-impact table 13 [--no-readings]   # road tables: the three readings side by side
     truck-impact paper --out DIR
 
 Bad input gives one line naming the problem and exit status 2; nothing half-written is left
@@ -148,7 +148,7 @@ def cmd_table(a) -> int:
     tables = build_tables([a.number], a.setting, a.seeds, a.workers, progress=None,
                           average=a.average, realizations=a.realizations)
     others = {}
-    if a.readings and TABLES[a.number].kind != "bump":
+    if not a.no_readings and TABLES[a.number].kind != "bump":
         for r in READINGS:
             if r != a.average:
                 others[r] = build_tables([a.number], a.setting, a.seeds, a.workers, progress=None,
@@ -318,8 +318,9 @@ def parser() -> argparse.ArgumentParser:
                    help="integration: paper (RK4 at 5 ms) or converged (1 ms, RK4 0.5 ms)")
     t.add_argument("--workers", type=int, default=None, help="processes (default: the cores)")
     add_average_arguments(t, PAPER_AVERAGE)
-    t.add_argument("--readings", action="store_true",
-                   help="also compute the other readings of the road averaging and show them beside")
+    t.add_argument("--no-readings", action="store_true",
+                   help="road tables: skip computing the other two readings of the road averaging "
+                        "(shown beside the --average one by default)")
     t.set_defaults(func=cmd_table)
 
     p = sub.add_parser("paper", help="every table and figure of the paper into DIR with report.md")
