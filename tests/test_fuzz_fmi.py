@@ -262,8 +262,13 @@ def flip(data: bytearray):
     return data
 
 
-@pytest.mark.parametrize("case", list(CASES))
-@pytest.mark.parametrize("model", MODELS)
+# the models with String parameters, from their specs (the others have no String to misuse)
+STRING_MODELS = [m for m in MODELS if any(v.type == "String" and v.causality == "parameter"
+                                          for v in build_fmu.load_spec(m).variables)]
+
+
+@pytest.mark.parametrize("model, case", [(m, c) for m in MODELS for c in CASES
+                                         if c != "NULL string" or m in STRING_MODELS])
 def test_error_path_is_refused_with_a_message_naming_it(described, model, case):
     state, action, wanted, words = CASES[case]
     p = Probe(described[0][model])
@@ -293,14 +298,6 @@ def test_refused_instantiation_says_why(described, model):
 
 
 # Messages that name something else than the FMU variable: known, reported, not ours to fix.
-KNOWN_MESSAGES: dict = {}  # (model, parameter) -> why its message cannot name it (none now)
-
-
-# the models with String parameters, from their specs (the others have nothing to test here)
-STRING_MODELS = [m for m in MODELS if any(v.type == "String" and v.causality == "parameter"
-                                          for v in build_fmu.load_spec(m).variables)]
-
-
 @pytest.mark.parametrize("model", STRING_MODELS)
 def test_unknown_string_values_fail_initialization_naming_the_parameter(described, model):
     """Every String parameter set to a value no model knows: initialization either succeeds
@@ -316,8 +313,6 @@ def test_unknown_string_values_fail_initialization_naming_the_parameter(describe
             st, msgs = p("fmi2ExitInitializationMode")
             if st != OK:
                 assert st == ERROR and msgs, (var.name, msgs)
-                if not any(var.name in m for m in msgs) and (model, var.name) in KNOWN_MESSAGES:
-                    pytest.xfail(KNOWN_MESSAGES[model, var.name])
                 assert any(var.name in m for m in msgs), (var.name, msgs)
             else:
                 st, msgs, x = p.get_real(p.out)
