@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .cases import ROAD_CLASSES
-from .paper import PAPER_AVERAGE, TABLES, Row, differences, impact_columns
+from .paper import PAPER_AVERAGE, TABLES, Row, impact_columns
 
 ROAD_TABLES = list(range(5, 15))
 READING_WORDS = {
@@ -27,7 +27,8 @@ def _impact_column(n: int) -> str:
 
 
 def cells(n: int, rows: list[Row], col: str | None = None, road: str | None = None):
-    """(ours, paper, inside the band) arrays of a table's cells where the paper has a value."""
+    """(ours, paper, inside the band) arrays of a table's cells where the paper has a value
+    (inside: 1 or 0, NaN for a cell without a band)."""
     col = col or _impact_column(n)
     ours, paper, inside = [], [], []
     for r in rows:
@@ -37,8 +38,8 @@ def cells(n: int, rows: list[Row], col: str | None = None, road: str | None = No
         ours.append(r.ours[col])
         paper.append(p)
         band = r.spread.get(col)
-        inside.append(bool(band is not None and band[3] <= p <= band[4]))
-    return np.array(ours), np.array(paper), np.array(inside, bool)
+        inside.append(np.nan if band is None else float(band[3] <= p <= band[4]))
+    return np.array(ours), np.array(paper), np.array(inside)
 
 
 def summary(ours: np.ndarray, paper: np.ndarray, inside: np.ndarray) -> dict:
@@ -49,7 +50,8 @@ def summary(ours: np.ndarray, paper: np.ndarray, inside: np.ndarray) -> dict:
     pos = paper > 0
     return {"mean_abs": float(np.mean(np.abs(ours - paper))), "mean": float(np.mean(ours - paper)),
             "median_ratio": float(np.median(ours[pos] / paper[pos])) if pos.any() else np.nan,
-            "in_band": float(np.mean(inside)), "cells": int(len(ours))}
+            "in_band": float(np.mean(inside)) if not np.isnan(inside).any() else np.nan,
+            "cells": int(len(ours))}
 
 
 def road_agreement(tables: dict) -> dict:
@@ -83,14 +85,11 @@ def class_agreement(tables: dict) -> dict:
 
 
 def agreement(n: int, rows: list[Row]) -> dict:
-    """mean |diff| per impact column, and the share of cells inside the 5-95 % band."""
+    """Per impact column: :func:`summary` of its cells and the largest |diff|."""
     out = {}
-    for col, d in differences(n, rows).items():
-        ok = ~np.isnan(d)
-        inside = [r.spread[col][3] <= r.paper[col] <= r.spread[col][4]
-                  for r in rows if col in r.spread and not np.isnan(r.paper.get(col, np.nan))]
-        out[col] = {"mean_abs": float(np.mean(np.abs(d[ok]))), "max_abs": float(np.max(np.abs(d[ok]))),
-                    "in_band": float(np.mean(inside)) if inside else float("nan"), "cells": int(ok.sum())}
+    for col in impact_columns(TABLES[n]):
+        ours, paper, inside = cells(n, rows, col)
+        out[col] = {**summary(ours, paper, inside), "max_abs": float(np.max(np.abs(ours - paper)))}
     return out
 
 
